@@ -1,0 +1,44 @@
+//! `mosaud`: the command line of the MoSAUD toolkit.
+
+mod demo;
+mod doctor;
+
+use clap::{Parser, Subcommand};
+use tracing_subscriber::EnvFilter;
+
+/// MoSAUD in Rust: model-based RL with skills learned from unlabeled data, on FrankaKitchen.
+///
+/// Logs go to stderr; set RUST_LOG (e.g. `RUST_LOG=debug` or `RUST_LOG=mosaud_env=trace`)
+/// to change their level.
+#[derive(Parser)]
+#[command(name = "mosaud", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Short end-to-end demo: simulate kitchen episodes in MuJoCo, then fit a small tch
+    /// network that predicts where the arm goes, and report its loss.
+    Demo(demo::DemoArgs),
+    /// Report the linked libtorch and MuJoCo, threads, CUDA and the kitchen model (used by
+    /// `cargo xtask doctor`).
+    Doctor(doctor::DoctorArgs),
+}
+
+fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")))
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo(args) => demo::run(&args),
+        Command::Doctor(args) => doctor::run(&args),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,46 @@
+//! Error types shared across crates. Each message names what is wrong and the fix.
+
+use std::path::PathBuf;
+
+/// Errors an [`crate::Env`] reports instead of panicking.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error("action has {got} entries, expected {expected}")]
+    ActionLength { expected: usize, got: usize },
+    #[error("action[{index}] is {value}: actions must be finite numbers (clip to [-1, 1] before stepping)")]
+    NonFiniteAction { index: usize, value: f32 },
+    #[error("step() called after the episode ended (terminated or truncated): call reset() first")]
+    EpisodeOver,
+    #[error("simulation diverged at step {step}: {detail}; the episode was ended, call reset()")]
+    Diverged { step: usize, detail: String },
+    #[error("kitchen assets at {path}: {detail}. Fix: run `cargo xtask setup` (or point MOSAUD_ASSETS at the asset folder it creates)")]
+    Assets { path: PathBuf, detail: String },
+    #[error("invalid environment configuration: {0}")]
+    Config(String),
+    #[error("MuJoCo error: {0}")]
+    Simulator(String),
+}
+
+/// Errors of config loading; `Display` names the file and the offending key.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config file {path}: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("config file {path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("config file {path}: field `{field}`: {message}")]
+    Invalid { path: PathBuf, field: String, message: String },
+}
+
+/// Errors of checkpoint I/O; `Display` names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("cannot write {path}: {source}")]
+    Write { path: PathBuf, source: std::io::Error },
+    #[error("cannot read {path}: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("checkpoint {path}: {detail}")]
+    Format { path: PathBuf, detail: String },
+    #[error("checkpoint {path} is missing tensor `{name}`; it was written by another model or version")]
+    MissingTensor { path: PathBuf, name: String },
+}

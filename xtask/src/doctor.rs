@@ -1,0 +1,180 @@
+//! `cargo xtask doctor`: is the installation complete and consistent?
+//!
+//! File-level checks run here (they need no libtorch or MuJoCo); then the `mosaud doctor`
+//! probe is built and run, which reports what the *linked* libraries say about themselves.
+
+use crate::paths::{self, Layout};
+use anyhow::Result;
+use serde_json::{json, Value};
+use std::path::PathBuf;
+use std::process::Command;
+
+#[derive(clap::Args)]
+pub struct DoctorArgs {
+    /// Print the report as one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+struct Check {
+    name: &'static str,
+    ok: bool,
+    detail: String,
+    fix: Option<String>,
+}
+
+const FIX_SETUP: &str = "run `cargo xtask setup`";
+
+pub fn run(args: &DoctorArgs) -> Result<()> {
+    let l = Layout::new();
+    let mut checks = Vec::new();
+
+    let py = l.venv_python();
+    checks.push(Check {
+        name: "venv",
+        ok: py.exists(),
+        detail: py.display().to_string(),
+        fix: Some(FIX_SETUP.into()),
+    });
+    for (name, version) in [("torch", paths::TORCH_VERSION), ("mujoco", paths::MUJOCO_VERSION)] {
+        let ok = l.has_package(name, version);
+        let found = l.installed_versions(name);
+        checks.push(Check {
+            name: if name == "torch" { "python torch" } else { "python mujoco" },
+            ok,
+            detail: format!("want {version}, found {}", if found.is_empty() { "none".into() } else { found.join(", ") }),
+            fix: Some(if found.is_empty() { FIX_SETUP.into() } else { format!("{FIX_SETUP} (it installs {name}=={version} into the venv)") }),
+        });
+    }
+
+    let libtorch = env_path("LIBTORCH", l.libtorch_link.clone());
+    let torch_version = std::fs::read_to_string(libtorch.join("version.py")).ok().and_then(|t| {
+        t.lines().find_map(|line| line.strip_prefix("__version__ = ").map(|v| v.trim_matches(['\'', '"']).to_string()))
+    });
+    let lib_ok = libtorch.join("lib").join("libtorch_cpu.so").exists();
+    checks.push(Check {
+        name: "libtorch",
+        ok: lib_ok && torch_version.as_deref().is_some_and(|v| v.split('+').next() == Some(paths::TORCH_VERSION)),
+        detail: format!("{} (version {})", libtorch.display(), torch_version.as_deref().unwrap_or("unknown")),
+        fix: Some(format!("{FIX_SETUP}; LIBTORCH must name a libtorch {} folder", paths::TORCH_VERSION)),
+    });
+    let mujoco_dir = env_path("MUJOCO_DYNAMIC_LINK_DIR", l.mujoco_dir.clone());
+    checks.push(Check {
+        name: "libmujoco",
+        ok: mujoco_dir.join("libmujoco.so").exists(),
+        detail: mujoco_dir.join("libmujoco.so").display().to_string(),
+        fix: Some(format!("{FIX_SETUP}; MUJOCO_DYNAMIC_LINK_DIR must name a folder holding libmujoco.so")),
+    });
+    let assets = env_path("MOSAUD_ASSETS", l.assets.clone());
+    let asset_check = paths::verify_assets(&assets);
+    let fingerprint = sha256_str(paths::ASSET_MANIFEST);
+    checks.push(Check {
+        name: "kitchen assets",
+        ok: asset_check.is_ok(),
+        detail: match &asset_check {
+            Ok(n) => format!("{} ({n} files, manifest sha256 {})", assets.display(), &fingerprint[..16]),
+            Err(e) => e.clone(),
+        },
+        fix: Some(format!("{FIX_SETUP} (it re-extracts the folder); or unset MOSAUD_ASSETS")),
+    });
+
+    // The runtime probe only makes sense when the files are there.
+    let files_ok = checks.iter().all(|c| c.ok);
+    let probe = if files_ok { Some(run_probe(&l)) } else { None };
+    let mut probe_json = Value::Null;
+    match &probe {
+        None => checks.push(Check {
+            name: "runtime probe",
+            ok: false,
+            detail: "skipped: fix the checks above first".into(),
+            fix: Some(FIX_SETUP.into()),
+        }),
+        Some(Err(e)) => checks.push(Check {
+            name: "runtime probe",
+            ok: false,
+            detail: e.clone(),
+            fix: Some("run `cargo run -p mosaud-cli -- doctor` to see the full error; then `cargo xtask setup`".into()),
+        }),
+        Some(Ok(v)) => {
+            probe_json = v.clone();
+            let linked_torch = v["libtorch_version"].as_str().unwrap_or("?");
+            checks.push(Check {
+                name: "linked libtorch",
+                ok: linked_torch.split('+').next() == Some(paths::TORCH_VERSION) && v["tensor_check"] == json!(true),
+                detail: format!("{linked_torch} at {}", v["libtorch_path"].as_str().unwrap_or("?")),
+                fix: Some("`cargo clean -p torch-sys` then `cargo xtask setup` (the build linked another libtorch)".into()),
+            });
+            let linked_mj = v["mujoco_version"].as_str().unwrap_or("?");
+            checks.push(Check {
+                name: "linked MuJoCo",
+                ok: linked_mj == paths::MUJOCO_VERSION,
+                detail: linked_mj.to_string(),
+                fix: Some("`cargo clean -p mujoco-rs` then `cargo xtask setup`".into()),
+            });
+            let k = &v["kitchen"];
+            checks.push(Check {
+                name: "kitchen model",
+                ok: k["nq"] == json!(30) && k["nv"] == json!(29) && k["nu"] == json!(9),
+                detail: format!("nq {} nv {} nu {}", k["nq"], k["nv"], k["nu"]),
+                fix: Some(format!("{FIX_SETUP} (the asset folder is not the gymnasium-robotics 1.4.2 kitchen)")),
+            });
+        }
+    }
+
+    let ok = checks.iter().all(|c| c.ok);
+    if args.json {
+        let list: Vec<Value> = checks
+            .iter()
+            .map(|c| json!({"name": c.name, "ok": c.ok, "detail": c.detail, "fix": if c.ok { Value::Null } else { json!(c.fix) }}))
+            .collect();
+        println!("{}", json!({"ok": ok, "checks": list, "runtime": probe_json}));
+    } else {
+        for c in &checks {
+            println!("{} {:<16} {}", if c.ok { "ok  " } else { "FAIL" }, c.name, c.detail);
+            if !c.ok {
+                if let Some(fix) = &c.fix {
+                    println!("     {:<16} fix: {fix}", "");
+                }
+            }
+        }
+        if let Some(Ok(v)) = &probe {
+            println!(
+                "     threads          torch intra-op {}, inter-op {}, cores {}; MKL {}",
+                v["torch_threads"], v["torch_interop_threads"], v["cores"], v["mkl"]
+            );
+            println!("     CUDA             {}", if v["cuda_available"] == json!(true) { format!("usable ({} device(s))", v["cuda_devices"]) } else { "not usable (CPU only)".into() });
+        }
+        println!("{}", if ok { "doctor: all checks passed" } else { "doctor: some checks failed (see fix lines above)" });
+    }
+    if !ok {
+        std::process::exit(2);
+    }
+    Ok(())
+}
+
+fn env_path(var: &str, default: PathBuf) -> PathBuf {
+    std::env::var_os(var).map(PathBuf::from).unwrap_or(default)
+}
+
+fn sha256_str(s: &str) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(s.as_bytes()).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Builds and runs `mosaud doctor --json` (the first run compiles tch: a few minutes).
+fn run_probe(l: &Layout) -> Result<Value, String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    eprintln!("doctor: building and running the runtime probe (`mosaud doctor --json`)...");
+    let out = Command::new(cargo)
+        .current_dir(&l.root)
+        .args(["run", "--quiet", "--package", "mosaud-cli", "--bin", "mosaud", "--", "doctor", "--json"])
+        .output()
+        .map_err(|e| format!("cannot run cargo: {e}"))?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let tail: Vec<&str> = err.lines().rev().take(8).collect();
+        return Err(format!("probe failed: {}", tail.into_iter().rev().collect::<Vec<_>>().join(" | ")));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(text.trim()).map_err(|e| format!("probe printed no JSON ({e}): {text}"))
+}
