@@ -1,0 +1,220 @@
+//! Adam / AdamW with inspectable, checkpointable state.
+//!
+//! tch's `nn::Optimizer` hides its moment buffers, so a resumed run could not continue with
+//! the same optimiser state. This implementation keeps `(m, v, step)` as plain tensors that
+//! [`Adam::state_tensors`] / [`Adam::load_state`] move in and out of a checkpoint.
+//!
+//! The update is torch's `_single_tensor_adam` op for op (and therefore optax's `adam` /
+//! `adamw`, which compute the same quantity):
+//!
+//! ```text
+//! t ← t + 1
+//! p ← p · (1 − lr·wd)                         (AdamW only: decoupled weight decay)
+//! m ← lerp(m, g, 1 − β1)
+//! v ← β2·v + (1 − β2)·g²
+//! p ← p − lr/(1 − β1^t) · m / (sqrt(v)/sqrt(1 − β2^t) + ε)
+//! ```
+//!
+//! Parameters without a gradient in a step are skipped (their moments and decay untouched),
+//! as torch does for `p.grad is None`.
+
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use tch::{nn, Kind, Tensor};
+
+/// Hyperparameters; defaults are torch's and optax's (lr = 3e-4 as every reference optimiser).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdamConfig {
+    /// Learning rate.
+    #[serde(default = "default_lr")]
+    pub lr: f64,
+    /// First-moment decay β1.
+    #[serde(default = "default_beta1")]
+    pub beta1: f64,
+    /// Second-moment decay β2.
+    #[serde(default = "default_beta2")]
+    pub beta2: f64,
+    /// ε added to the denominator (outside the square root, as torch and optax).
+    #[serde(default = "default_eps")]
+    pub eps: f64,
+    /// Decoupled (AdamW) weight decay; 0 gives plain Adam.
+    #[serde(default)]
+    pub weight_decay: f64,
+}
+
+fn default_lr() -> f64 {
+    3e-4
+}
+fn default_beta1() -> f64 {
+    0.9
+}
+fn default_beta2() -> f64 {
+    0.999
+}
+fn default_eps() -> f64 {
+    1e-8
+}
+
+impl Default for AdamConfig {
+    fn default() -> Self {
+        Self { lr: default_lr(), beta1: default_beta1(), beta2: default_beta2(), eps: default_eps(), weight_decay: 0.0 }
+    }
+}
+
+/// Errors of loading optimiser state; each names the tensor at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum AdamStateError {
+    #[error("optimiser state lacks tensor `{0}` (checkpoint from another model?)")]
+    Missing(String),
+    #[error("optimiser state tensor `{name}` has shape {got:?}, the parameter has {want:?}")]
+    Shape { name: String, got: Vec<i64>, want: Vec<i64> },
+}
+
+/// Adam over a fixed, named set of parameters.
+pub struct Adam {
+    config: AdamConfig,
+    names: Vec<String>,
+    params: Vec<Tensor>,
+    m: Vec<Tensor>,
+    v: Vec<Tensor>,
+    step: u64,
+}
+
+impl std::fmt::Debug for Adam {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Adam").field("config", &self.config).field("params", &self.names.len()).field("step", &self.step).finish()
+    }
+}
+
+impl Adam {
+    /// Optimises every trainable variable of `vs`, in name order (so state tensors line up
+    /// across runs regardless of creation order).
+    pub fn new(vs: &nn::VarStore, config: AdamConfig) -> Self {
+        let mut named: Vec<(String, Tensor)> = vs.variables().into_iter().filter(|(_, t)| t.requires_grad()).collect();
+        named.sort_by(|a, b| a.0.cmp(&b.0));
+        Self::from_named(named, config)
+    }
+
+    /// Optimises the given named parameters (leaf tensors with `requires_grad`).
+    pub fn from_named(named: Vec<(String, Tensor)>, config: AdamConfig) -> Self {
+        let zeros = |t: &Tensor| Tensor::zeros_like(t).set_requires_grad(false);
+        let m = named.iter().map(|(_, t)| zeros(t)).collect();
+        let v = named.iter().map(|(_, t)| zeros(t)).collect();
+        let (names, params) = named.into_iter().unzip();
+        Self { config, names, params, m, v, step: 0 }
+    }
+
+    pub fn config(&self) -> &AdamConfig {
+        &self.config
+    }
+
+    /// Changes the learning rate (schedules).
+    pub fn set_lr(&mut self, lr: f64) {
+        self.config.lr = lr;
+    }
+
+    /// Number of updates applied so far.
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+
+    /// Clears the gradients of every parameter.
+    pub fn zero_grad(&mut self) {
+        for p in &mut self.params {
+            p.zero_grad();
+        }
+    }
+
+    /// Zeroes gradients, back-propagates `loss`, applies one update.
+    pub fn backward_step(&mut self, loss: &Tensor) {
+        self.zero_grad();
+        loss.backward();
+        self.step();
+    }
+
+    /// Applies one update with the gradients currently stored in the parameters.
+    pub fn step(&mut self) {
+        self.step += 1;
+        let c = &self.config;
+        let t = self.step as i32;
+        let bias1 = 1.0 - c.beta1.powi(t);
+        let bias2_sqrt = (1.0 - c.beta2.powi(t)).sqrt();
+        let step_size = c.lr / bias1;
+        tch::no_grad(|| {
+            for ((p, m), v) in self.params.iter_mut().zip(&mut self.m).zip(&mut self.v) {
+                let g = p.grad();
+                if !g.defined() {
+                    continue;
+                }
+                if c.weight_decay != 0.0 {
+                    let _ = p.g_mul_scalar_(1.0 - c.lr * c.weight_decay);
+                }
+                let _ = m.lerp_(&g, 1.0 - c.beta1);
+                let _ = v.g_mul_scalar_(c.beta2);
+                let _ = v.addcmul_(&(&g * (1.0 - c.beta2)), &g);
+                let mut denom = v.sqrt();
+                let _ = denom.g_div_scalar_(bias2_sqrt);
+                let _ = denom.g_add_scalar_(c.eps);
+                let _ = p.addcdiv_(&(&*m * -step_size), &denom);
+            }
+        });
+    }
+
+    /// The state as named tensors: `{prefix}m.{param}`, `{prefix}v.{param}` and
+    /// `{prefix}step` (a 1-element int64 tensor).
+    pub fn state_tensors(&self, prefix: &str) -> Vec<(String, Tensor)> {
+        let mut out = Vec::with_capacity(2 * self.names.len() + 1);
+        for ((n, m), v) in self.names.iter().zip(&self.m).zip(&self.v) {
+            out.push((format!("{prefix}m.{n}"), m.shallow_clone()));
+            out.push((format!("{prefix}v.{n}"), v.shallow_clone()));
+        }
+        out.push((format!("{prefix}step"), Tensor::from_slice(&[self.step as i64])));
+        out
+    }
+
+    /// Restores state written by [`Adam::state_tensors`] with the same `prefix`.
+    pub fn load_state(&mut self, tensors: &[(String, Tensor)], prefix: &str) -> Result<(), AdamStateError> {
+        let map: HashMap<&str, &Tensor> = tensors.iter().map(|(n, t)| (n.as_str(), t)).collect();
+        let get = |name: String| map.get(name.as_str()).copied().ok_or(AdamStateError::Missing(name));
+        let step_t = get(format!("{prefix}step"))?;
+        let mut new_m = Vec::with_capacity(self.names.len());
+        let mut new_v = Vec::with_capacity(self.names.len());
+        for (n, p) in self.names.iter().zip(&self.params) {
+            for (kind, dst) in [("m", &mut new_m), ("v", &mut new_v)] {
+                let name = format!("{prefix}{kind}.{n}");
+                let t = get(name.clone())?;
+                if t.size() != p.size() {
+                    return Err(AdamStateError::Shape { name, got: t.size(), want: p.size() });
+                }
+                dst.push(t.to_kind(p.kind()).to_device(p.device()).detach().copy());
+            }
+        }
+        self.m = new_m;
+        self.v = new_v;
+        self.step = step_t.to_kind(Kind::Int64).int64_value(&[0]) as u64;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::Device;
+
+    #[test]
+    fn state_round_trips_and_errors_name_the_tensor() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let w = vs.root().randn("w", &[3, 2], 0.0, 1.0);
+        let mut a = Adam::new(&vs, AdamConfig::default());
+        a.backward_step(&(&w * &w).sum(Kind::Float));
+        a.backward_step(&w.sum(Kind::Float));
+        let state = a.state_tensors("opt.");
+        let mut b = Adam::new(&vs, AdamConfig::default());
+        b.load_state(&state, "opt.").unwrap();
+        assert_eq!(b.step_count(), 2);
+        assert!(b.m[0].equal(&a.m[0]) && b.v[0].equal(&a.v[0]));
+        let e = b.load_state(&state[1..], "opt.").unwrap_err().to_string();
+        assert!(e.contains("opt.m.w"), "{e}");
+    }
+}
