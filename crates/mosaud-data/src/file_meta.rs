@@ -1,0 +1,43 @@
+//! What a dataset file says about itself besides the rows: its layout and provenance.
+
+/// How a file stores its episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FileLayout {
+    /// Written by this crate: D4RL's flat layout plus explicit `episode_ends` and provenance.
+    Mosaud,
+    /// A D4RL file (flat rows, no explicit boundaries: derived from `terminals`/`timeouts`).
+    D4rl,
+    /// Minari's `episode_N/…` groups (N + 1 observations per episode).
+    Minari,
+}
+
+/// Provenance of a generated dataset, stored as root attributes and per-episode fields.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct FileMeta {
+    /// Dataset id, e.g. `kitchen-complete`.
+    pub dataset_name: String,
+    /// Generator and its version, e.g. `mosaud-scripted 0.1.0`.
+    pub generator: String,
+    /// Master seed of the generation run, when there was one.
+    pub seed: Option<u64>,
+    /// The ordered subtask plan of every episode (e.g. `microwave,kettle,light switch,slide cabinet`);
+    /// empty when the file does not record plans.
+    pub episode_plans: Vec<String>,
+}
+
+/// Knobs of the writer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WriteOptions {
+    /// Write a `timeouts` field. The D4RL kitchen script writes none, and a reader that finds
+    /// none treats every row as not timed out; chunking code treats the two differently
+    /// (`reference-algorithm.md` §3.1), so this is a choice, not a default of the format.
+    pub write_timeouts: bool,
+    /// gzip level 0–9 for the row fields (D4RL compresses with gzip); `None` stores them raw.
+    pub gzip_level: Option<u32>,
+}
+
+impl Default for WriteOptions {
+    fn default() -> Self {
+        Self { write_timeouts: false, gzip_level: Some(4) }
+    }
+}
