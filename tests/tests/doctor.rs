@@ -1,4 +1,7 @@
 //! `cargo xtask doctor` on the real installation, and on a broken one.
+//!
+//! `--profile test` lets the doctor's probe reuse the binaries `cargo test` just built instead
+//! of compiling libtorch's C++ glue a second time for the dev profile.
 
 use serde_json::Value;
 use std::process::Command;
@@ -6,7 +9,7 @@ use std::process::Command;
 fn doctor(extra_env: &[(&str, &str)]) -> (i32, Value) {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut cmd = Command::new(cargo);
-    cmd.current_dir(mosaud_tests::repo_root()).args(["xtask", "doctor", "--json"]);
+    cmd.current_dir(mosaud_tests::repo_root()).args(["xtask", "doctor", "--json", "--profile", "test"]);
     for (k, v) in extra_env {
         cmd.env(k, v);
     }

@@ -14,6 +14,10 @@ pub struct DoctorArgs {
     /// Print the report as one JSON object instead of a table.
     #[arg(long)]
     json: bool,
+    /// Cargo profile to build the runtime probe with. `test` reuses what `cargo test` built
+    /// (the dev and test profiles keep separate copies of libtorch's C++ glue).
+    #[arg(long, default_value = "dev")]
+    profile: String,
 }
 
 struct Check {
@@ -80,7 +84,7 @@ pub fn run(args: &DoctorArgs) -> Result<()> {
 
     // The runtime probe only makes sense when the files are there.
     let files_ok = checks.iter().all(|c| c.ok);
-    let probe = if files_ok { Some(run_probe(&l)) } else { None };
+    let probe = if files_ok { Some(run_probe(&l, &args.profile)) } else { None };
     let mut probe_json = Value::Null;
     match &probe {
         None => checks.push(Check {
@@ -162,12 +166,12 @@ fn sha256_str(s: &str) -> String {
 }
 
 /// Builds and runs `mosaud doctor --json` (the first run compiles tch: a few minutes).
-fn run_probe(l: &Layout) -> Result<Value, String> {
+fn run_probe(l: &Layout, profile: &str) -> Result<Value, String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     eprintln!("doctor: building and running the runtime probe (`mosaud doctor --json`)...");
     let out = Command::new(cargo)
         .current_dir(&l.root)
-        .args(["run", "--quiet", "--package", "mosaud-cli", "--bin", "mosaud", "--", "doctor", "--json"])
+        .args(["run", "--quiet", "--profile", profile, "--package", "mosaud-cli", "--bin", "mosaud", "--", "doctor", "--json"])
         .output()
         .map_err(|e| format!("cannot run cargo: {e}"))?;
     if !out.status.success() {
