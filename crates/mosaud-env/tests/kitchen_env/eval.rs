@@ -1,0 +1,76 @@
+//! Parallel evaluation equals serial; seeding.
+
+use super::common::{env, model, ZERO_ACTION};
+use mosaud_core::Env;
+use mosaud_env::eval::EvalOptions;
+use mosaud_env::layout::{NQ, OBS_NOISE_AMP};
+use mosaud_env::rng::Xoshiro256;
+use mosaud_env::{evaluate, KitchenConfig};
+
+/// A per-episode stateful policy: a feedback term on the observation plus seeded noise, so
+/// each episode's trajectory depends on both its seed and its observations.
+fn make_policy(seed: u64) -> impl FnMut(&[f32]) -> Vec<f32> {
+    let mut rng = Xoshiro256::seed_from_u64(seed ^ 0xA5A5);
+    move |obs: &[f32]| (0..9).map(|i| (0.5 * rng.next_signed()) as f32 - 0.3 * obs[i]).collect()
+}
+
+#[test]
+fn parallel_evaluation_equals_serial() {
+    let cfg = KitchenConfig { max_episode_steps: 25, ..KitchenConfig::default() };
+    let seeds = [42, 43, 44, 45, 46];
+    let m = model();
+    let serial = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 1 }, make_policy).unwrap();
+    let parallel = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 2 }, make_policy).unwrap();
+    assert_eq!(serial, parallel);
+    assert_eq!(serial.iter().map(|r| r.seed).collect::<Vec<_>>(), seeds.to_vec());
+    assert!(serial.iter().all(|r| r.steps == 25 && r.truncated && !r.terminated));
+    // Distinct seeds give distinct episodes.
+    assert_ne!(serial[0].final_observation, serial[1].final_observation);
+}
+
+#[test]
+fn same_seed_same_episode_different_seed_different_noise() {
+    let mut e = env(KitchenConfig::default());
+    let run = |e: &mut mosaud_env::KitchenEnv, seed: u64| {
+        let mut obs = vec![e.reset(seed).unwrap()];
+        let mut full = vec![e.full_observation().to_vec()];
+        let mut pi = make_policy(7);
+        for _ in 0..15 {
+            let a = pi(obs.last().unwrap());
+            obs.push(e.step(&a).unwrap().observation);
+            full.push(e.full_observation().to_vec());
+        }
+        (obs, full)
+    };
+    let a = run(&mut e, 5);
+    let b = run(&mut e, 5); // same env, after another episode: still bit for bit equal
+    let c = run(&mut env(KitchenConfig::default()), 5); // fresh env
+    let d = run(&mut e, 6);
+    assert_eq!(a, b);
+    assert_eq!(a, c);
+    assert_ne!(a.0[0], d.0[0], "a different seed must change the very first observation noise");
+
+    // Noise within D4RL's amplitudes and really present; the goal block is exact.
+    e.reset(8).unwrap();
+    let qpos = e.data().qpos().to_vec();
+    let full = e.full_observation();
+    for i in 0..NQ {
+        let dev = (full[i] - qpos[i]).abs();
+        assert!(dev <= OBS_NOISE_AMP[i], "obs[{i}] off by {dev} > {}", OBS_NOISE_AMP[i]);
+    }
+    assert!((0..9).any(|i| (full[i] - qpos[i]).abs() > 1e-4), "robot noise missing");
+    assert_eq!(full[NQ + 22], -0.75);
+
+    // Noise off: the observation is the qpos (the first one holds the raw init quaternion).
+    let mut quiet = env(KitchenConfig { observation_noise: false, ..KitchenConfig::default() });
+    let obs = quiet.reset(1).unwrap();
+    let want: Vec<f32> = quiet.data().qpos().iter().map(|&x| x as f32).collect();
+    assert_eq!(obs, want);
+    assert!((obs[26] - 1.00618764).abs() < 1e-6);
+    let s = quiet.step(&ZERO_ACTION).unwrap();
+    let q = quiet.data().qpos();
+    let norm = (q[26] * q[26] + q[27] * q[27] + q[28] * q[28] + q[29] * q[29]).sqrt();
+    assert!((norm - 1.0).abs() < 1e-9, "MuJoCo normalises the kettle quaternion on stepping");
+    assert_eq!(s.observation.len(), quiet.observation_dim());
+    assert_eq!(quiet.full_observation_f32().len(), 60);
+}
