@@ -1,0 +1,114 @@
+//! The pretraining checkpoint: weights and optimiser state in safetensors, metadata in JSON.
+//!
+//! Layout of a checkpoint folder:
+//! - `weights-<step>.safetensors`: `model.<param>` (the VAE), `adam.m.<param>`,
+//!   `adam.v.<param>`, `adam.step`;
+//! - `checkpoint.json`: [`CheckpointMeta`], naming the weights file and its SHA-256.
+//!
+//! Both are written atomically ([`mosaud_core::checkpoint`]); the JSON goes last and is the
+//! commit point, so an interruption at any moment leaves the previous checkpoint readable.
+//! Older weight files are removed after the JSON is in place.
+
+use crate::config::{PretrainConfig, SkillsConfig};
+use crate::vae::{SkillVae, WeightsError};
+use mosaud_core::checkpoint::{atomic_write, load_tensors, save_tensors, sha256_file};
+use mosaud_core::CheckpointError;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use tch::{Device, Tensor};
+
+/// Version tag of the layout above.
+pub const FORMAT: &str = "mosaud-skills/1";
+/// Name of the metadata file inside a checkpoint folder.
+pub const META_FILE: &str = "checkpoint.json";
+
+/// What `checkpoint.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CheckpointMeta {
+    pub format: String,
+    /// Adam steps done.
+    pub step: u64,
+    /// File name of the weights, inside the folder.
+    pub weights_file: String,
+    /// Hex SHA-256 of the weights file: the checkpoint's fingerprint (label caches key on it).
+    pub weights_sha256: String,
+    pub skills: SkillsConfig,
+    pub pretrain: PretrainConfig,
+    /// [`crate::fingerprint::dataset_fingerprint`] of the training data.
+    pub dataset_fingerprint: String,
+    pub dataset_name: String,
+}
+
+/// Errors of checkpoint reading; all name the folder or file.
+#[derive(Debug, thiserror::Error)]
+pub enum SkillCheckpointError {
+    #[error(transparent)]
+    Io(#[from] CheckpointError),
+    #[error("{path}: {detail}")]
+    Invalid { path: PathBuf, detail: String },
+    #[error("{path}: {source}")]
+    Weights { path: PathBuf, source: WeightsError },
+}
+
+/// Writes weights (+ optional extra tensors such as optimiser state) and then the metadata.
+pub fn write_checkpoint(dir: &Path, vae: &SkillVae, extra: Vec<(String, Tensor)>, mut meta: CheckpointMeta) -> Result<(), SkillCheckpointError> {
+    let file = format!("weights-{:010}.safetensors", meta.step);
+    let path = dir.join(&file);
+    let mut tensors: Vec<(String, Tensor)> = vae.named_tensors().into_iter().map(|(n, t)| (format!("model.{n}"), t)).collect();
+    tensors.extend(extra);
+    save_tensors(&path, &tensors)?;
+    meta.format = FORMAT.into();
+    meta.weights_file = file.clone();
+    meta.weights_sha256 = sha256_file(&path)?;
+    let json = serde_json::to_vec_pretty(&meta).expect("metadata serialises");
+    atomic_write(&dir.join(META_FILE), &json)?;
+    // Only now is the older weight file unreferenced.
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with("weights-") && name.ends_with(".safetensors") && name != file {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Reads `checkpoint.json` of `dir`, or `None` when the folder holds no checkpoint.
+pub fn read_meta(dir: &Path) -> Result<Option<CheckpointMeta>, SkillCheckpointError> {
+    let path = dir.join(META_FILE);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text = std::fs::read(&path).map_err(|source| CheckpointError::Read { path: path.clone(), source })?;
+    let meta: CheckpointMeta = serde_json::from_slice(&text)
+        .map_err(|e| SkillCheckpointError::Invalid { path: path.clone(), detail: format!("not a skill checkpoint: {e}") })?;
+    if meta.format != FORMAT {
+        return Err(SkillCheckpointError::Invalid { path, detail: format!("format `{}`, this build reads `{FORMAT}`", meta.format) });
+    }
+    Ok(Some(meta))
+}
+
+/// Loads every tensor of the checkpoint's weights file, after checking its SHA-256.
+pub fn read_tensors(dir: &Path, meta: &CheckpointMeta) -> Result<Vec<(String, Tensor)>, SkillCheckpointError> {
+    let path = dir.join(&meta.weights_file);
+    let sha = sha256_file(&path)?;
+    if sha != meta.weights_sha256 {
+        return Err(SkillCheckpointError::Invalid { path, detail: "content does not match the SHA-256 in checkpoint.json (corrupted or replaced)".into() });
+    }
+    Ok(load_tensors(&path)?)
+}
+
+/// The frozen skill model of a checkpoint folder, as the online phase uses it.
+pub fn load_skill_model(dir: &Path, device: Device) -> Result<(SkillVae, CheckpointMeta), SkillCheckpointError> {
+    let meta = read_meta(dir)?.ok_or_else(|| SkillCheckpointError::Invalid {
+        path: dir.join(META_FILE),
+        detail: "no checkpoint here (run `mosaud pretrain` first)".into(),
+    })?;
+    meta.skills.validate().map_err(|e| SkillCheckpointError::Invalid { path: dir.join(META_FILE), detail: e.to_string() })?;
+    let tensors = read_tensors(dir, &meta)?;
+    let mut vae = SkillVae::new(&meta.skills, device);
+    vae.load_named(&tensors, "model.").map_err(|source| SkillCheckpointError::Weights { path: dir.join(&meta.weights_file), source })?;
+    Ok((vae, meta))
+}

@@ -1,0 +1,48 @@
+//! The posterior q(z | s_{0:H-1}, a_{0:H-1}).
+
+use crate::gru::BiGru;
+use mosaud_nn::{Init, Mlp, MlpConfig};
+use tch::nn::{self, Module, ModuleT};
+use tch::Tensor;
+
+/// Per-step observation MLP (ReLU after every layer) → `[mlp(s_t) ‖ a_t]` → stacked
+/// bidirectional GRU → flatten over the H steps → one Dense to `[μ ‖ log-variance]`.
+///
+/// The posterior σ is `exp(0.5 · out)`, **unclipped** (SUPE reads the second half as a
+/// log-variance although it calls it `log_std`).
+#[derive(Debug)]
+pub struct Encoder {
+    obs_mlp: Mlp,
+    pub(crate) gru: BiGru,
+    proj: nn::Linear,
+    skill_dim: i64,
+}
+
+impl Encoder {
+    pub fn new(path: &nn::Path, obs_dim: i64, action_dim: i64, horizon: i64, obs_hidden: &[i64], gru_hidden: i64, gru_layers: usize, skill_dim: i64) -> Self {
+        let (last, inner) = obs_hidden.split_last().expect("encoder needs at least one observation layer");
+        let cfg = MlpConfig { activate_output: true, ..MlpConfig::relu(inner) };
+        let obs_mlp = Mlp::new(&(path / "obs_mlp"), obs_dim, *last, &cfg, Init::XAVIER_UNIFORM, Init::XAVIER_UNIFORM);
+        let gru = BiGru::new(&(path / "gru"), last + action_dim, gru_hidden, gru_layers);
+        let mut proj = nn::linear(path / "proj", horizon * 2 * gru_hidden, 2 * skill_dim, Default::default());
+        Init::XAVIER_UNIFORM.fill(&mut proj.ws);
+        if let Some(b) = proj.bs.as_mut() {
+            tch::no_grad(|| {
+                let _ = b.zero_();
+            });
+        }
+        Self { obs_mlp, gru, proj, skill_dim }
+    }
+
+    /// `obs [B,H,S]`, `actions [B,H,A]` → `(mean [B,Z], log_std [B,Z])` with
+    /// `log_std = 0.5 · out` (unclipped).
+    pub fn forward(&self, obs: &Tensor, actions: &Tensor) -> (Tensor, Tensor) {
+        let b = obs.size()[0];
+        let feats = self.obs_mlp.forward_t(obs, false);
+        let x = Tensor::cat(&[feats, actions.shallow_clone()], 2);
+        let out = self.proj.forward(&self.gru.forward(&x).reshape([b, -1]));
+        let mean = out.narrow(1, 0, self.skill_dim);
+        let log_std = out.narrow(1, self.skill_dim, self.skill_dim) * 0.5;
+        (mean, log_std)
+    }
+}

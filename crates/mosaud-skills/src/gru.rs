@@ -1,0 +1,196 @@
+//! A stacked bidirectional GRU over tch ops, in Flax `GRUCell` form.
+//!
+//! Gate equations (Flax `GRUCell` = torch `nn.GRU`, gate order r, z, n):
+//!
+//! ```text
+//! r = σ(W_ir x + b_ir + W_hr h)        z = σ(W_iz x + b_iz + W_hz h)
+//! n = tanh(W_in x + b_in + r ⊙ (W_hn h + b_hn))
+//! h' = (1 − z) ⊙ n + z ⊙ h
+//! ```
+//!
+//! Flax's recurrent Dense layers for r and z have **no bias** (torch's `b_hr`, `b_hz` are
+//! redundant with `b_ir`, `b_iz`), so the parameters are Flax's exactly: per layer, stacked
+//! over the two directions (index 0 forward, 1 backward):
+//! `w_ih [2, 3H, in]`, `w_hh [2, 3H, H]`, `b_ih [2, 3H]`, `b_hn [2, H]`.
+//! [`BiGru::load_torch`] maps a torch `GRU(num_layers, bidirectional=True)` state onto them
+//! (`b_ih ← b_ih + [b_hr, b_hz, 0]`, `b_hn ← b_hh[2H..]`), which is exact.
+//!
+//! Initialisation (Flax defaults): input kernels lecun-normal (truncated normal, fan_in),
+//! each gate's recurrent kernel an independent orthogonal H×H matrix, biases zero.
+//! The carry starts at zero; the backward direction reads the time-reversed sequence and its
+//! outputs are re-reversed, so output t is `[fwd_t ‖ bwd_t]`.
+//!
+//! Speed: each layer does its input projection for all T steps and both directions in one
+//! matmul, then per step one batched `bmm` for both directions; the first step skips the
+//! recurrent matmul (h = 0).
+
+use mosaud_nn::Init;
+use tch::{nn, Kind, Tensor};
+
+/// One layer's parameters, both directions stacked on dim 0.
+#[derive(Debug)]
+struct Layer {
+    w_ih: Tensor,
+    w_hh: Tensor,
+    b_ih: Tensor,
+    b_hn: Tensor,
+}
+
+/// `GRU(num_layers, bidirectional=True, batch_first=True)` with zero initial state.
+#[derive(Debug)]
+pub struct BiGru {
+    layers: Vec<Layer>,
+    hidden: i64,
+}
+
+/// Errors of loading torch weights; they name the tensor.
+#[derive(Debug, thiserror::Error)]
+pub enum GruLoadError {
+    #[error("torch GRU state lacks `{0}`")]
+    Missing(String),
+    #[error("torch GRU tensor `{name}` has shape {got:?}, expected {want:?}")]
+    Shape { name: String, got: Vec<i64>, want: Vec<i64> },
+}
+
+impl BiGru {
+    /// Creates the parameters under `path` (`l{k}.w_ih`, `l{k}.w_hh`, `l{k}.b_ih`, `l{k}.b_hn`).
+    pub fn new(path: &nn::Path, input: i64, hidden: i64, num_layers: usize) -> Self {
+        let mut layers = Vec::with_capacity(num_layers);
+        let mut width = input;
+        for k in 0..num_layers {
+            let p = path / format!("l{k}");
+            let w_ih = p.zeros("w_ih", &[2, 3 * hidden, width]);
+            let w_hh = p.zeros("w_hh", &[2, 3 * hidden, hidden]);
+            let b_ih = p.zeros("b_ih", &[2, 3 * hidden]);
+            let b_hn = p.zeros("b_hn", &[2, hidden]);
+            tch::no_grad(|| {
+                for d in 0..2 {
+                    let mut wi = w_ih.get(d);
+                    Init::LecunNormal.fill(&mut wi);
+                    for g in 0..3 {
+                        let q = tch::nn::init::init(tch::nn::Init::Orthogonal { gain: 1.0 }, &[hidden, hidden], w_hh.device());
+                        w_hh.get(d).narrow(0, g * hidden, hidden).copy_(&q);
+                    }
+                }
+            });
+            layers.push(Layer { w_ih, w_hh, b_ih, b_hn });
+            width = 2 * hidden;
+        }
+        Self { layers, hidden }
+    }
+
+    /// Hidden width per direction.
+    pub fn hidden(&self) -> i64 {
+        self.hidden
+    }
+
+    /// `x [B, T, in]` → `[B, T, 2H]` (last layer, forward ‖ backward per step).
+    pub fn forward(&self, x: &Tensor) -> Tensor {
+        let mut x = x.shallow_clone();
+        for layer in &self.layers {
+            x = self.layer_forward(layer, &x);
+        }
+        x
+    }
+
+    fn layer_forward(&self, l: &Layer, x: &Tensor) -> Tensor {
+        let (b, t, input) = x.size3().expect("BiGru::forward: input must be [B, T, in]");
+        let h3 = 3 * self.hidden;
+        // [B·T, in] × [in, 6H]: both directions' input gates for every step at once.
+        let gi = x.reshape([b * t, input]).matmul(&l.w_ih.reshape([2 * h3, input]).tr()) + l.b_ih.reshape([2 * h3]);
+        let gi = gi.view([b, t, 2, h3]).permute([2, 1, 0, 3]); // [2, T, B, 3H]
+        let gi_f = gi.get(0);
+        let gi_b = gi.get(1).flip([0]); // the backward direction reads time reversed
+        let gi = Tensor::stack(&[gi_f, gi_b], 0); // [2, T, B, 3H]
+        let w_hh_t = l.w_hh.transpose(1, 2); // [2, H, 3H]
+        let b_hn = l.b_hn.unsqueeze(1); // [2, 1, H]
+        let hd = self.hidden;
+        let mut h: Option<Tensor> = None;
+        let mut outs = Vec::with_capacity(t as usize);
+        for k in 0..t {
+            let g = gi.select(1, k); // [2, B, 3H]
+            let g_rz = g.narrow(2, 0, 2 * hd);
+            let g_n = g.narrow(2, 2 * hd, hd);
+            let new_h = match &h {
+                None => {
+                    // h = 0: W_h·h vanishes, only b_hn remains.
+                    let rz = g_rz.sigmoid();
+                    let r = rz.narrow(2, 0, hd);
+                    let z = rz.narrow(2, hd, hd);
+                    let n = (g_n + r * &b_hn).tanh();
+                    (1.0 - z) * n
+                }
+                Some(h) => {
+                    let gh = h.bmm(&w_hh_t); // [2, B, 3H]
+                    let rz = (g_rz + gh.narrow(2, 0, 2 * hd)).sigmoid();
+                    let r = rz.narrow(2, 0, hd);
+                    let z = rz.narrow(2, hd, hd);
+                    let n = (g_n + r * (gh.narrow(2, 2 * hd, hd) + &b_hn)).tanh();
+                    // (1 − z)·n + z·h, written with one fewer temporary.
+                    &n + z * (h - &n)
+                }
+            };
+            outs.push(new_h.shallow_clone());
+            h = Some(new_h);
+        }
+        let out = Tensor::stack(&outs, 0); // [T, 2, B, H]
+        let fwd = out.select(1, 0);
+        let bwd = out.select(1, 1).flip([0]);
+        Tensor::cat(&[fwd, bwd], 2).transpose(0, 1) // [B, T, 2H]
+    }
+
+    /// Copies torch `nn.GRU(bidirectional=True)` weights (`weight_ih_l{k}[_reverse]`, …) in.
+    pub fn load_torch(&mut self, state: &[(String, Tensor)]) -> Result<(), GruLoadError> {
+        let find = |name: &str| -> Result<&Tensor, GruLoadError> {
+            state.iter().find(|(n, _)| n == name).map(|(_, t)| t).ok_or_else(|| GruLoadError::Missing(name.into()))
+        };
+        let hd = self.hidden;
+        for (k, l) in self.layers.iter_mut().enumerate() {
+            for (d, suffix) in [(0i64, ""), (1, "_reverse")] {
+                let get = |base: &str, want: &[i64]| -> Result<Tensor, GruLoadError> {
+                    let name = format!("{base}_l{k}{suffix}");
+                    let t = find(&name)?;
+                    if t.size() != want {
+                        return Err(GruLoadError::Shape { name, got: t.size(), want: want.to_vec() });
+                    }
+                    Ok(t.to_kind(Kind::Float))
+                };
+                let input = l.w_ih.size()[2];
+                let w_ih = get("weight_ih", &[3 * hd, input])?;
+                let w_hh = get("weight_hh", &[3 * hd, hd])?;
+                let b_ih = get("bias_ih", &[3 * hd])?;
+                let b_hh = get("bias_hh", &[3 * hd])?;
+                let folded = &b_ih + Tensor::cat(&[b_hh.narrow(0, 0, 2 * hd), Tensor::zeros([hd], (Kind::Float, b_hh.device()))], 0);
+                tch::no_grad(|| {
+                    l.w_ih.get(d).copy_(&w_ih);
+                    l.w_hh.get(d).copy_(&w_hh);
+                    l.b_ih.get(d).copy_(&folded);
+                    l.b_hn.get(d).copy_(&b_hh.narrow(0, 2 * hd, hd));
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::Device;
+
+    #[test]
+    fn init_follows_flax_defaults_and_shapes() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let g = BiGru::new(&(vs.root() / "gru"), 10, 16, 2);
+        let l1 = &g.layers[1];
+        assert_eq!(l1.w_ih.size(), vec![2, 48, 32]);
+        // Each gate block of each direction is orthogonal: Wᵀ W = I.
+        let blk = l1.w_hh.get(1).narrow(0, 16, 16);
+        let eye = Tensor::eye(16, (Kind::Float, Device::Cpu));
+        let err = (blk.tr().matmul(&blk) - eye).abs().max().double_value(&[]);
+        assert!(err < 1e-5, "recurrent block not orthogonal: {err}");
+        assert_eq!(l1.b_ih.abs().sum(Kind::Float).double_value(&[]), 0.0);
+        let y = g.forward(&Tensor::randn([3, 4, 10], (Kind::Float, Device::Cpu)));
+        assert_eq!(y.size(), vec![3, 4, 32]);
+    }
+}

@@ -1,0 +1,83 @@
+//! Synthetic kitchen-shaped datasets for tests and benchmarks (no files needed).
+//!
+//! Each episode follows a hidden "skill" code that changes every `code_len` steps; actions
+//! are a smooth function of the robot state and the current code plus Gaussian noise, and
+//! the state integrates the actions. So actions are predictable from (state, latent), which
+//! is what the VAE must discover, and chunks near a code switch are harder.
+
+use mosaud_core::seed::splitmix64;
+use mosaud_data::{Dataset, ACTION_DIM, FULL_OBS_DIM};
+
+/// Shape of a synthetic dataset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SyntheticSpec {
+    pub episodes: usize,
+    pub episode_len: usize,
+    /// Steps per hidden code.
+    pub code_len: usize,
+    /// Std of the action noise.
+    pub noise: f64,
+    pub seed: u64,
+}
+
+impl Default for SyntheticSpec {
+    fn default() -> Self {
+        Self { episodes: 8, episode_len: 120, code_len: 8, noise: 0.1, seed: 0 }
+    }
+}
+
+struct Rng(u64);
+
+impl Rng {
+    fn uniform(&mut self) -> f64 {
+        self.0 = splitmix64(self.0);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn normal(&mut self) -> f64 {
+        // Box–Muller; 1 − u keeps the log finite.
+        let (u, v) = (1.0 - self.uniform(), self.uniform());
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+}
+
+/// Builds the dataset: episodes end with a `timeouts` flag and no terminals; the reward is
+/// the number of robot joints above 0.5 (0–9).
+pub fn synthetic_dataset(spec: &SyntheticSpec) -> Dataset {
+    let mut rng = Rng(spec.seed ^ 0x5EED);
+    let n = spec.episodes * spec.episode_len;
+    let (mut obs, mut act, mut rew) = (Vec::with_capacity(n * FULL_OBS_DIM), Vec::with_capacity(n * ACTION_DIM), Vec::with_capacity(n));
+    let mut timeouts = vec![false; n];
+    let mut ends = Vec::with_capacity(spec.episodes);
+    for e in 0..spec.episodes {
+        let mut s = [0.0f64; FULL_OBS_DIM];
+        for v in s.iter_mut() {
+            *v = 0.3 * rng.normal();
+        }
+        let mut code = [0.0f64; ACTION_DIM];
+        for t in 0..spec.episode_len {
+            if t % spec.code_len.max(1) == 0 {
+                for c in code.iter_mut() {
+                    *c = 1.5 * rng.normal();
+                }
+            }
+            obs.extend(s.iter().map(|&v| v as f32));
+            let mut a = [0.0f64; ACTION_DIM];
+            for j in 0..ACTION_DIM {
+                let clean = (0.8 * s[j] - 0.4 * s[(j + 1) % ACTION_DIM] + code[j]).tanh() * 0.8;
+                a[j] = (clean + spec.noise * rng.normal()).clamp(-1.0 + 1e-5, 1.0 - 1e-5);
+            }
+            act.extend(a.iter().map(|&v| v as f32));
+            rew.push(s[..ACTION_DIM].iter().filter(|&&v| v > 0.5).count() as f32);
+            for j in 0..ACTION_DIM {
+                s[j] += 0.1 * a[j];
+            }
+            // Object and goal dims drift slowly, coupled to the arm.
+            for j in ACTION_DIM..FULL_OBS_DIM {
+                s[j] = 0.98 * s[j] + 0.02 * s[j % ACTION_DIM];
+            }
+        }
+        timeouts[(e + 1) * spec.episode_len - 1] = true;
+        ends.push((e + 1) * spec.episode_len);
+    }
+    Dataset::new("synthetic", obs, act, rew, vec![false; n], timeouts, ends).expect("synthetic data is valid by construction")
+}

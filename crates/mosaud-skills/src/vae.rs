@@ -1,0 +1,224 @@
+//! The SUPE/OPAL trajectory VAE: posterior (encoder), state prior, skill decoder and loss.
+
+use crate::config::SkillsConfig;
+use crate::encoder::Encoder;
+use crate::gaussian::{kl, log_prob};
+use crate::gaussian_mlp::GaussianMlp;
+use mosaud_core::tanh_space::{from_tanh, to_tanh};
+use mosaud_core::SkillModel;
+use std::collections::HashMap;
+use tch::{nn, Device, Kind, Tensor};
+
+/// The three networks, with their parameters in one `VarStore` under `encoder.`, `prior.`
+/// and `decoder.`.
+#[derive(Debug)]
+pub struct SkillVae {
+    vs: nn::VarStore,
+    config: SkillsConfig,
+    encoder: Encoder,
+    prior: GaussianMlp,
+    decoder: GaussianMlp,
+}
+
+/// Scalar loss terms of one batch (0-d tensors; `loss` carries gradients).
+#[derive(Debug)]
+pub struct VaeLoss {
+    /// `nll + kl_coef · kl`.
+    pub loss: Tensor,
+    /// −mean over (B, H) of Σ_a log π(a_t | s_t, z).
+    pub nll: Tensor,
+    /// mean over B of Σ_d KL(q(z|chunk) ‖ p(z|s_0)).
+    pub kl: Tensor,
+}
+
+/// Tensors that do not fit the model, named.
+#[derive(Debug, thiserror::Error)]
+pub enum WeightsError {
+    #[error("weights lack tensor `{0}`")]
+    Missing(String),
+    #[error("weight `{name}` has shape {got:?}, the model expects {want:?} (config mismatch?)")]
+    Shape { name: String, got: Vec<i64>, want: Vec<i64> },
+}
+
+impl SkillVae {
+    /// Builds freshly initialised networks (draws from torch's RNG). The config must have
+    /// passed [`SkillsConfig::validate`].
+    pub fn new(config: &SkillsConfig, device: Device) -> Self {
+        let vs = nn::VarStore::new(device);
+        let c = config;
+        let (s, a, z, h) = (c.obs_dim as i64, c.action_dim as i64, c.skill_dim as i64, c.horizon as i64);
+        let clip = (c.log_std_min, c.log_std_max);
+        let root = vs.root();
+        let encoder = Encoder::new(&(&root / "encoder"), s, a, h, &c.encoder_obs_hidden, c.gru_hidden, c.gru_layers, z);
+        let prior = GaussianMlp::new(&(&root / "prior"), s, &c.prior_hidden, z, c.head_init_scale, clip);
+        let decoder = GaussianMlp::new(&(&root / "decoder"), s + z, &c.decoder_hidden, a, c.head_init_scale, clip);
+        Self { vs, config: config.clone(), encoder, prior, decoder }
+    }
+
+    pub fn config(&self) -> &SkillsConfig {
+        &self.config
+    }
+
+    pub fn var_store(&self) -> &nn::VarStore {
+        &self.vs
+    }
+
+    pub fn device(&self) -> Device {
+        self.vs.device()
+    }
+
+    /// q(z | chunk): `obs [B,H,S]`, `actions [B,H,A]` → `(mean, log_std)`, each `[B,Z]`.
+    pub fn posterior(&self, obs: &Tensor, actions: &Tensor) -> (Tensor, Tensor) {
+        self.encoder.forward(obs, actions)
+    }
+
+    /// p(z | s0): `s0 [B,S]` → `(mean, log_std)`, each `[B,Z]`.
+    pub fn prior(&self, s0: &Tensor) -> (Tensor, Tensor) {
+        self.prior.forward(s0)
+    }
+
+    /// π(a | s, z) for raw latents: `s [..,S]`, `z [..,Z]` → `(mean, log_std)` `[..,A]`.
+    pub fn decode(&self, s: &Tensor, z: &Tensor) -> (Tensor, Tensor) {
+        self.decoder.forward(&Tensor::cat(&[s.shallow_clone(), z.shallow_clone()], -1))
+    }
+
+    /// Loss of a batch with the given reparameterisation noise `eps [B,Z]`
+    /// (z = μ + σ·eps, one z per chunk held over its H steps).
+    pub fn loss_with_noise(&self, obs: &Tensor, actions: &Tensor, eps: &Tensor) -> VaeLoss {
+        let (mq, lq) = self.posterior(obs, actions);
+        let z = &mq + lq.exp() * eps;
+        self.loss_terms(obs, actions, &z, &mq, &lq)
+    }
+
+    /// Training loss with noise from torch's RNG.
+    pub fn loss(&self, obs: &Tensor, actions: &Tensor) -> VaeLoss {
+        let (mq, lq) = self.posterior(obs, actions);
+        let z = &mq + lq.exp() * mq.randn_like();
+        self.loss_terms(obs, actions, &z, &mq, &lq)
+    }
+
+    /// Validation terms with z = posterior mean (no noise, no gradients).
+    pub fn eval_terms(&self, obs: &Tensor, actions: &Tensor) -> VaeLoss {
+        tch::no_grad(|| {
+            let (mq, lq) = self.posterior(obs, actions);
+            self.loss_terms(obs, actions, &mq, &mq, &lq)
+        })
+    }
+
+    fn loss_terms(&self, obs: &Tensor, actions: &Tensor, z: &Tensor, mq: &Tensor, lq: &Tensor) -> VaeLoss {
+        let h = obs.size()[1];
+        let zs = z.unsqueeze(1).expand([-1, h, -1], false);
+        let (ma, la) = self.decode(obs, &zs);
+        let nll = -log_prob(actions, &ma, &la).mean(Kind::Float);
+        let (mp, lp) = self.prior(&obs.select(1, 0));
+        let kl = kl(mq, lq, &mp, &lp).mean(Kind::Float);
+        let loss = &nll + &kl * self.config.kl_coef;
+        VaeLoss { loss, nll, kl }
+    }
+
+    /// Every parameter, by name, sorted (what a checkpoint stores).
+    pub fn named_tensors(&self) -> Vec<(String, Tensor)> {
+        let mut v: Vec<(String, Tensor)> = self.vs.variables().into_iter().collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        v
+    }
+
+    /// Copies weights in by name; `prefix` is stripped from the given names first.
+    pub fn load_named(&mut self, tensors: &[(String, Tensor)], prefix: &str) -> Result<(), WeightsError> {
+        let given: HashMap<&str, &Tensor> =
+            tensors.iter().filter_map(|(n, t)| n.strip_prefix(prefix).map(|n| (n, t))).collect();
+        let mut vars = self.vs.variables();
+        let mut names: Vec<String> = vars.keys().cloned().collect();
+        names.sort();
+        for name in names {
+            let dst = vars.get_mut(&name).expect("name from the same map");
+            let src = given.get(name.as_str()).ok_or_else(|| WeightsError::Missing(format!("{prefix}{name}")))?;
+            if src.size() != dst.size() {
+                return Err(WeightsError::Shape { name: format!("{prefix}{name}"), got: src.size(), want: dst.size() });
+            }
+            tch::no_grad(|| dst.copy_(&src.to_kind(Kind::Float).to_device(dst.device())));
+        }
+        Ok(())
+    }
+
+    /// Mutable access to the encoder's GRU (golden tests load torch weights into it).
+    pub fn gru_mut(&mut self) -> &mut crate::gru::BiGru {
+        &mut self.encoder.gru
+    }
+}
+
+impl SkillModel for SkillVae {
+    fn skill_dim(&self) -> usize {
+        self.config.skill_dim
+    }
+    fn horizon(&self) -> usize {
+        self.config.horizon
+    }
+    fn observation_dim(&self) -> usize {
+        self.config.obs_dim
+    }
+    fn action_dim(&self) -> usize {
+        self.config.action_dim
+    }
+
+    fn label(&self, obs: &Tensor, actions: &Tensor) -> Tensor {
+        tch::no_grad(|| to_tanh(&self.posterior(obs, actions).0))
+    }
+
+    fn prior_skill(&self, s: &Tensor, deterministic: bool) -> Tensor {
+        tch::no_grad(|| {
+            let (m, ls) = self.prior(s);
+            let z = if deterministic { m } else { &m + ls.exp() * m.randn_like() };
+            to_tanh(&z)
+        })
+    }
+
+    fn act(&self, s: &Tensor, skill: &Tensor, deterministic: bool) -> Tensor {
+        tch::no_grad(|| {
+            let (m, ls) = self.decode(s, &from_tanh(skill));
+            let a = if deterministic { m } else { &m + ls.exp() * m.randn_like() };
+            a.clamp(-1.0, 1.0)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small() -> SkillsConfig {
+        SkillsConfig { encoder_obs_hidden: vec![16, 16], gru_hidden: 8, prior_hidden: vec![16, 16], decoder_hidden: vec![16, 16], ..Default::default() }
+    }
+
+    #[test]
+    fn shapes_and_trait_bounds() {
+        tch::manual_seed(0);
+        let vae = SkillVae::new(&small(), Device::Cpu);
+        let obs = Tensor::randn([5, 4, 30], (Kind::Float, Device::Cpu));
+        let act = Tensor::randn([5, 4, 9], (Kind::Float, Device::Cpu)).clamp(-1.0, 1.0);
+        let l = vae.loss(&obs, &act);
+        assert_eq!(l.loss.size(), Vec::<i64>::new());
+        let skill = vae.label(&obs, &act);
+        assert_eq!(skill.size(), vec![5, 8]);
+        let bound = skill.abs().max().double_value(&[]);
+        assert!(bound <= 1.0 - 1e-5 + 1e-7);
+        assert_eq!(vae.prior_skill(&obs.select(1, 0), false).size(), vec![5, 8]);
+        let a = vae.act(&obs.select(1, 0), &skill, false);
+        assert_eq!(a.size(), vec![5, 9]);
+        assert!(a.abs().max().double_value(&[]) <= 1.0);
+    }
+
+    #[test]
+    fn weights_round_trip_and_errors_name_the_tensor() {
+        tch::manual_seed(1);
+        let a = SkillVae::new(&small(), Device::Cpu);
+        let mut b = SkillVae::new(&small(), Device::Cpu);
+        let named: Vec<(String, Tensor)> = a.named_tensors().into_iter().map(|(n, t)| (format!("model.{n}"), t)).collect();
+        b.load_named(&named, "model.").unwrap();
+        for ((_, x), (_, y)) in a.named_tensors().iter().zip(b.named_tensors().iter()) {
+            assert!(x.equal(y));
+        }
+        let e = b.load_named(&named[1..], "model.").unwrap_err().to_string();
+        assert!(e.contains(&named[0].0), "{e}");
+    }
+}
