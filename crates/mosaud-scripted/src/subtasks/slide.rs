@@ -1,0 +1,23 @@
+//! Slide cabinet (`kitchen-env.md` §14.3): from the left of the handle at z 2.45, push the
+//! door toward +x until it (qpos 19) is well open.
+
+use super::Ctx;
+use crate::phase::{CLOSED, Phase};
+use nalgebra::Vector3;
+
+pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
+    let s = ctx.style.speed;
+    let sl = ctx.start.slide;
+    let z = 2.45 + ctx.style.uniform(-0.015, 0.015);
+    let behind = Vector3::new(sl.x - 0.12, sl.y - 0.035, z) + ctx.style.jitter(0.008);
+    let open_to = ctx.style.uniform(0.3, 0.4);
+    vec![
+        Phase::to("slide: up to push height", 10, move |sc, _| Vector3::new(sc.ee_pos.x, sc.ee_pos.y, z)).vmax(0.9 * s).tol(0.04),
+        Phase::fixed("slide: left of the handle", 30, behind).vmax(0.9 * s).tol(0.02),
+        Phase::fixed("slide: push", 40, Vector3::new(sl.x + 0.45, sl.y - 0.035, z))
+            .gripper(CLOSED)
+            .vmax(0.6 * s)
+            .until(move |sc| sc.qpos[19] > open_to),
+        Phase::to("slide: back off", 5, |_, st| st.ee_pos + Vector3::new(-0.02, -0.08, 0.0)).tol(0.03),
+    ]
+}
