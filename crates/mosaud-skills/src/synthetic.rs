@@ -2,7 +2,7 @@
 //!
 //! Each episode follows a hidden "skill" code that changes every `code_len` steps; actions
 //! are a smooth function of the robot state and the current code plus Gaussian noise, and
-//! the state integrates the actions. So actions are predictable from (state, latent), which
+//! the state leakily integrates the actions. So actions are predictable from (state, latent), which
 //! is what the VAE must discover, and chunks near a code switch are harder.
 
 use mosaud_core::seed::splitmix64;
@@ -68,8 +68,10 @@ pub fn synthetic_dataset(spec: &SyntheticSpec) -> Dataset {
             }
             act.extend(a.iter().map(|&v| v as f32));
             rew.push(s[..ACTION_DIM].iter().filter(|&&v| v > 0.5).count() as f32);
+            // Leaky integration keeps the state distribution stationary, so held-out episodes
+            // look like training ones.
             for j in 0..ACTION_DIM {
-                s[j] += 0.1 * a[j];
+                s[j] = 0.9 * s[j] + 0.3 * a[j];
             }
             // Object and goal dims drift slowly, coupled to the arm.
             for j in ACTION_DIM..FULL_OBS_DIM {

@@ -1,0 +1,71 @@
+//! An interrupted pretraining, resumed from its checkpoint, ends with the same weights and
+//! optimiser state as an uninterrupted run. Its own test binary: one torch thread, and no
+//! other test touching torch's global RNG meanwhile.
+
+use mosaud_skills::checkpoint::{read_meta, read_tensors};
+use mosaud_skills::synthetic::{synthetic_dataset, SyntheticSpec};
+use mosaud_skills::trainer::CHECKPOINT_DIR;
+use mosaud_skills::{load_skill_model, PretrainConfig, Pretrainer, SkillsConfig};
+use tch::Device;
+
+#[test]
+fn resume_equals_uninterrupted() {
+    tch::set_num_threads(1);
+    let ds = synthetic_dataset(&SyntheticSpec { episodes: 6, episode_len: 60, ..Default::default() });
+    let skills = SkillsConfig { encoder_obs_hidden: vec![32, 32], gru_hidden: 16, prior_hidden: vec![32, 32], decoder_hidden: vec![32, 32], ..Default::default() };
+    let cfg = |dir: &std::path::Path| PretrainConfig {
+        out_dir: dir.to_path_buf(),
+        steps: 25,
+        batch_size: 32,
+        log_every: 5,
+        checkpoint_every: 10,
+        val_fraction: 0.2,
+        ..Default::default()
+    };
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+
+    let mut straight = Pretrainer::open(&ds, &skills, &cfg(a.path())).unwrap();
+    straight.run(None, &mut |_, _| {}).unwrap();
+
+    // Interrupted at step 17: the last checkpoint is step 10; steps 11..17 are lost.
+    let mut first = Pretrainer::open(&ds, &skills, &cfg(b.path())).unwrap();
+    first.run(Some(17), &mut |_, _| {}).unwrap();
+    drop(first);
+    let mut resumed = Pretrainer::open(&ds, &skills, &cfg(b.path())).unwrap();
+    assert_eq!(resumed.step(), 10, "resumes from the last checkpoint");
+    resumed.run(None, &mut |_, _| {}).unwrap();
+    assert_eq!(resumed.step(), 25);
+
+    let load = |dir: &std::path::Path| {
+        let d = dir.join(CHECKPOINT_DIR);
+        let meta = read_meta(&d).unwrap().unwrap();
+        let mut t = read_tensors(&d, &meta).unwrap();
+        t.sort_by(|x, y| x.0.cmp(&y.0));
+        (meta, t)
+    };
+    let ((ma, ta), (mb, tb)) = (load(a.path()), load(b.path()));
+    assert_eq!(ma.step, 25);
+    assert_eq!(mb.step, 25);
+    assert_eq!(ta.len(), tb.len());
+    for ((na, xa), (nb, xb)) in ta.iter().zip(&tb) {
+        assert_eq!(na, nb);
+        assert!(xa.equal(xb), "tensor `{na}` differs between the resumed and the uninterrupted run");
+    }
+    assert_eq!(ma.weights_sha256, mb.weights_sha256);
+
+    // The CSV of the resumed run has no duplicated steps.
+    let csv = std::fs::read_to_string(b.path().join("metrics.csv")).unwrap();
+    let steps: Vec<&str> = csv.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+    assert_eq!(steps, ["0", "5", "10", "15", "20", "25"]);
+
+    // A changed config refuses to resume, naming the folder.
+    let mut other = cfg(b.path());
+    other.adam.lr = 1e-2;
+    let e = Pretrainer::open(&ds, &skills, &other).unwrap_err().to_string();
+    assert!(e.contains("checkpoint") && e.contains("[pretrain]"), "{e}");
+
+    // The frozen model loads for the online phase.
+    let (vae, meta) = load_skill_model(&b.path().join(CHECKPOINT_DIR), Device::Cpu).unwrap();
+    assert_eq!(meta.step, 25);
+    assert_eq!(mosaud_core::SkillModel::horizon(&vae), 4);
+}
