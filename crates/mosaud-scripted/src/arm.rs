@@ -8,6 +8,7 @@
 //! (`parse_demos.py`: `a = (ctrl − q̃) / 0.08 / 2`), so observation noise does not jitter the arm.
 
 use crate::scene::{Scene, SceneIds};
+use mosaud_env::layout::INIT_QPOS;
 use mujoco_rs::prelude::{MjData, MjModel};
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 use std::sync::Arc;
@@ -20,6 +21,8 @@ const ARM: usize = 7;
 const DLS_LAMBDA: f64 = 0.01;
 /// How close to a joint limit (rad) a joint counts as blocked in that direction.
 const LIMIT_MARGIN: f64 = 0.01;
+/// Gain of the null-space pull toward the reset posture, 1/s.
+const NULL_GAIN: f64 = 0.3;
 
 /// What one step asks of the arm.
 #[derive(Debug, Clone, Copy)]
@@ -90,26 +93,36 @@ pub fn arm_action(
     }
     // A joint at its limit cannot take its share of the motion (joint 2 starts past its
     // range in D4RL's init_qpos): drop such joints from the solve and spread the rest.
+    // Redundancy: the null-space motion pulls the arm toward the reset posture, so the same
+    // hand pose is reached with the same arm shape whatever came before (a drifting elbow
+    // or wrist ends up against limits or furniture).
+    let posture = SVector::<f64, ARM>::from_fn(|i, _| {
+        let [lo, hi] = arm.range[i];
+        (INIT_QPOS[i].clamp(lo + 0.1, hi - 0.1) - scene.qpos[i]) * NULL_GAIN
+    });
     let mut qdot = SVector::<f64, ARM>::zeros();
     for _ in 0..3 {
         let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * DLS_LAMBDA;
-        let y = jjt.cholesky().map(|ch| ch.solve(&twist)).unwrap_or_else(Vector6::zeros);
-        qdot = j.transpose() * y;
+        let Some(ch) = jjt.cholesky() else { break };
+        let task = j.transpose() * ch.solve(&twist);
+        let null = posture - j.transpose() * ch.solve(&(j * posture));
+        qdot = task + null;
         let mut blocked = false;
         for i in 0..ARM {
             let [lo, hi] = arm.range[i];
             let q = scene.qpos[i];
             if (q <= lo + LIMIT_MARGIN && qdot[i] < 0.0) || (q >= hi - LIMIT_MARGIN && qdot[i] > 0.0) {
-                j.set_column(i, &Vector6::zeros());
+                if j.column(i).iter().any(|&x| x != 0.0) {
+                    j.set_column(i, &Vector6::zeros());
+                    blocked = true;
+                }
                 qdot[i] = 0.0;
-                blocked = true;
             }
         }
         if !blocked {
             break;
         }
     }
-
     let bias = data.qfrc_bias();
     // Servo target = fixed part + s · motion part; the largest s ≤ 1 that keeps every arm
     // action inside ±0.999 scales the whole joint motion, which keeps its Cartesian direction

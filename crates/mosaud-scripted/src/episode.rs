@@ -126,12 +126,14 @@ impl ScriptedKitchen {
             if phase.finished(&scene, &start, steps) || ep.len() >= self.step_cap {
                 tracing::debug!(
                     target: "mosaud_scripted",
-                    "{} ended after {steps} steps: ee {:.3?} target {:.3?} kettle {:.3?} qpos[17..23] {:.3?}",
+                    "{} ended after {steps} steps: ee {:.3?} target {:.3?} kettle {:.3?} qpos[17..23] {:.3?} rot err {:.3} arm q {:.2?}",
                     phase.name,
                     scene.ee_pos.as_slice(),
                     (phase.target)(&scene, &start).as_slice(),
                     scene.kettle_pos.as_slice(),
-                    &scene.qpos[17..23]
+                    &scene.qpos[17..23],
+                    crate::arm::rotation_error(&phase.rot.unwrap_or(r0), &scene.ee_rot).norm(),
+                    &scene.qpos[..7]
                 );
                 return Ok(());
             }

@@ -14,7 +14,8 @@ pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
     vec![
         Phase::fixed("light: beside the lever", 30, side).gripper(CLOSED).vmax(0.9 * s).tol(0.03),
         Phase::fixed("light: contact", 15, contact).gripper(CLOSED).tol(0.02),
-        Phase::fixed("light: push", 30, contact + Vector3::new(-0.33, 0.0, 0.0))
+        // Follow the lever tip as it swings, so the fingers stay on it.
+        Phase::to("light: push", 30, move |sc, _| Vector3::new(sc.light.x - 0.12, contact.y, contact.z))
             .gripper(CLOSED)
             .vmax(0.4 * s)
             .until(move |sc| sc.qpos[17] < done_at),

@@ -9,7 +9,7 @@ pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
     let h0 = ctx.start.micro_handle;
     let s = ctx.style.speed;
     let pre = h0 + Vector3::new(0.0, -0.15, 0.0) + ctx.style.jitter(0.02);
-    let open_to = ctx.style.uniform(-0.75, -0.6);
+    let open_to = ctx.style.uniform(-0.65, -0.52);
     vec![
         Phase::fixed("microwave: pre-grasp", 30, pre).vmax(0.9 * s).tol(0.03),
         Phase::to("microwave: approach", 15, |sc, _| sc.micro_handle).vmax(0.6 * s).tol(0.02),

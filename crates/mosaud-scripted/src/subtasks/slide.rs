@@ -14,7 +14,7 @@ pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
     vec![
         Phase::to("slide: up to push height", 10, move |sc, _| Vector3::new(sc.ee_pos.x, sc.ee_pos.y, z)).vmax(0.9 * s).tol(0.04),
         Phase::fixed("slide: left of the handle", 30, behind).vmax(0.9 * s).tol(0.02),
-        Phase::fixed("slide: push", 40, Vector3::new(sl.x + 0.45, sl.y - 0.035, z))
+        Phase::fixed("slide: push", 40, Vector3::new(sl.x + 0.45, sl.y - 0.015, z))
             .gripper(CLOSED)
             .vmax(0.6 * s)
             .until(move |sc| sc.qpos[19] > open_to),
