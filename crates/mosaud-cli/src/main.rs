@@ -1,7 +1,10 @@
 //! `mosaud`: the command line of the MoSAUD toolkit.
 
+mod config;
 mod demo;
 mod doctor;
+mod pretrain;
+mod skills;
 
 use clap::{Parser, Subcommand};
 use tracing_subscriber::EnvFilter;
@@ -25,6 +28,11 @@ enum Command {
     /// Report the linked libtorch and MuJoCo, threads, CUDA and the kitchen model (used by
     /// `cargo xtask doctor`).
     Doctor(doctor::DoctorArgs),
+    /// Pretrain the skill model (SUPE/OPAL trajectory VAE) on an offline dataset, with
+    /// progress, a metrics CSV and resumable checkpoints.
+    Pretrain(pretrain::PretrainArgs),
+    /// Skill-model tools: label offline data, benchmark pretraining and labelling.
+    Skills(skills::SkillsArgs),
 }
 
 fn main() {
@@ -36,6 +44,8 @@ fn main() {
     let result = match cli.command {
         Command::Demo(args) => demo::run(&args),
         Command::Doctor(args) => doctor::run(&args),
+        Command::Pretrain(args) => pretrain::run(&args),
+        Command::Skills(args) => skills::run(&args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -13,6 +13,7 @@
 //!   and batch sampling without replacement.
 //! - [`trainer`], [`checkpoint`]: pretraining with validation, CSV output and exact resume.
 //! - [`labels`]: posterior-mean skill labels of every chunk for the online phase, cached.
+//! - [`cost`]: analytic FLOPs of a training step, for benchmark reports.
 //! - [`synthetic`]: kitchen-shaped synthetic data for tests and benchmarks.
 //!
 //! Shapes: `obs [B,H,S]`, `actions [B,H,A]`, skills `[B,Z]`. Skills leave this crate in
@@ -21,6 +22,7 @@
 pub mod checkpoint;
 pub mod chunks;
 pub mod config;
+pub mod cost;
 pub mod device;
 pub mod encoder;
 pub mod fingerprint;

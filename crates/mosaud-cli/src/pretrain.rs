@@ -1,0 +1,141 @@
+//! `mosaud pretrain`: offline skill pretraining (the SUPE/OPAL VAE) with a progress bar,
+//! a metrics CSV, and resumable checkpoints in `pretrain.out_dir`.
+
+use crate::config::MosaudConfig;
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use mosaud_skills::{Preset, Pretrainer};
+use std::path::PathBuf;
+
+/// Named run sizes (they override `pretrain.steps`, `batch_size`, `log_every`,
+/// `checkpoint_every`).
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum PresetArg {
+    /// 30 steps of batch 32: seconds, to check the wiring.
+    Smoke,
+    /// 10,000 steps of batch 256: about 25 minutes on 2 CPU cores.
+    Cpu,
+    /// The reference: 1,000,000 steps of batch 256.
+    Reference,
+}
+
+impl From<PresetArg> for Preset {
+    fn from(p: PresetArg) -> Self {
+        match p {
+            PresetArg::Smoke => Preset::Smoke,
+            PresetArg::Cpu => Preset::Cpu,
+            PresetArg::Reference => Preset::Reference,
+        }
+    }
+}
+
+#[derive(clap::Args)]
+pub struct PretrainArgs {
+    /// Run configuration (`configs/<dataset>.toml`); its `[skills]` and `[pretrain]` apply.
+    #[arg(long)]
+    config: PathBuf,
+    /// Run size preset; without it the config's values are used.
+    #[arg(long, value_enum)]
+    preset: Option<PresetArg>,
+    /// Overrides `pretrain.dataset`.
+    #[arg(long)]
+    dataset: Option<PathBuf>,
+    /// Overrides `pretrain.out_dir`.
+    #[arg(long)]
+    out_dir: Option<PathBuf>,
+    /// Overrides `pretrain.steps` (after the preset).
+    #[arg(long)]
+    steps: Option<u64>,
+}
+
+pub fn run(args: &PretrainArgs) -> Result<()> {
+    let mut cfg = MosaudConfig::load(&args.config)?;
+    let p = &mut cfg.pretrain;
+    if let Some(preset) = args.preset {
+        Preset::from(preset).apply(p);
+    }
+    if let Some(d) = &args.dataset {
+        p.dataset = d.clone();
+    }
+    if let Some(o) = &args.out_dir {
+        p.out_dir = o.clone();
+    }
+    if let Some(s) = args.steps {
+        p.steps = s;
+    }
+    let ctx = |field: &str| format!("config {}: {field}", args.config.display());
+    cfg.skills.validate().map_err(anyhow::Error::from).with_context(|| ctx("[skills]"))?;
+    cfg.pretrain.validate().map_err(anyhow::Error::from).with_context(|| ctx("[pretrain]"))?;
+    anyhow::ensure!(
+        !cfg.pretrain.dataset.as_os_str().is_empty(),
+        "config {}: `pretrain.dataset` is not set; give the dataset file there or with --dataset",
+        args.config.display()
+    );
+    if cfg.pretrain.threads > 0 {
+        mosaud_core::seed::set_torch_threads(cfg.pretrain.threads);
+    }
+    let loaded = mosaud_data::read_dataset(&cfg.pretrain.dataset)
+        .with_context(|| format!("reading the dataset of `pretrain.dataset` = {}", cfg.pretrain.dataset.display()))?;
+    let ds = loaded.dataset;
+    tracing::info!(dataset = %cfg.pretrain.dataset.display(), rows = ds.len(), episodes = ds.episode_ends.len(), "dataset loaded");
+
+    let mut run = Pretrainer::open(&ds, &cfg.skills, &cfg.pretrain)?;
+    let (n_train, n_val) = run.chunk_counts();
+    tracing::info!(
+        train_chunks = n_train,
+        val_chunks = n_val,
+        start_step = run.step(),
+        steps = cfg.pretrain.steps,
+        threads = tch::get_num_threads(),
+        out_dir = %cfg.pretrain.out_dir.display(),
+        "pretraining"
+    );
+    let bar = ProgressBar::new(cfg.pretrain.steps);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise} < {eta_precise}] {wide_bar} {pos}/{len} {per_sec} {msg}")
+            .expect("static template"),
+    );
+    bar.set_position(run.step());
+    bar.reset_eta();
+    let rows = run.run(None, &mut |step, row| {
+        bar.set_position(step);
+        if let Some(r) = row {
+            bar.set_message(format!("val nll {:.3} kl {:.3}", r.val_nll, r.val_kl));
+        }
+    });
+    bar.finish();
+    let rows = rows?;
+    if let Some(r) = rows.last() {
+        tracing::info!(step = r.step, val_nll = r.val_nll, val_kl = r.val_kl, "pretraining done");
+    }
+    println!("{}", cfg.pretrain.out_dir.join(mosaud_skills::trainer::CHECKPOINT_DIR).display());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mosaud_skills::synthetic::{synthetic_dataset, SyntheticSpec};
+
+    #[test]
+    fn smoke_preset_trains_from_a_file_and_resumes_as_a_no_op() {
+        let dir = tempfile::tempdir().unwrap();
+        let data = dir.path().join("synthetic.hdf5");
+        let ds = synthetic_dataset(&SyntheticSpec { episodes: 6, episode_len: 40, ..Default::default() });
+        mosaud_data::write_d4rl(&data, &ds, &Default::default(), &Default::default()).unwrap();
+        let config = dir.path().join("run.toml");
+        let out = dir.path().join("out");
+        std::fs::write(&config, format!("[pretrain]\ndataset = {:?}\nout_dir = {:?}\nval_fraction = 0.2\n", data, out)).unwrap();
+        let args = PretrainArgs { config: config.clone(), preset: Some(PresetArg::Smoke), dataset: None, out_dir: None, steps: None };
+        run(&args).unwrap();
+        let meta = mosaud_skills::checkpoint::read_meta(&out.join("checkpoint")).unwrap().unwrap();
+        assert_eq!(meta.step, 30);
+        // A second run finds the finished checkpoint and has nothing left to do.
+        run(&args).unwrap();
+        let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 1 + 4, "header, step 0, steps 10, 20, 30");
+
+        let e = run(&PretrainArgs { dataset: Some(dir.path().join("missing.hdf5")), ..args }).unwrap_err();
+        assert!(format!("{e:#}").contains("missing.hdf5"), "{e:#}");
+    }
+}

@@ -1,0 +1,175 @@
+//! `mosaud skills …`: labelling offline data with a pretrained skill model, and the skill
+//! benchmark.
+
+use crate::config::MosaudConfig;
+use anyhow::{Context, Result};
+use mosaud_skills::cost::train_step_flops;
+use mosaud_skills::device::parse_device;
+use mosaud_skills::synthetic::{synthetic_dataset, SyntheticSpec};
+use mosaud_skills::{label_dataset, labels_cached, load_skill_model, PretrainConfig, Pretrainer, SkillsConfig};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub struct SkillsArgs {
+    #[command(subcommand)]
+    command: SkillsCommand,
+}
+
+#[derive(clap::Subcommand)]
+enum SkillsCommand {
+    /// Label every valid chunk of a dataset with tanh(posterior mean), H-step discounted
+    /// reward, mask and s_{t+H}; cached beside the checkpoint, keyed by its fingerprint.
+    Label(LabelArgs),
+    /// Time pretraining steps and labelling on synthetic kitchen-shaped data.
+    Bench(BenchArgs),
+}
+
+#[derive(clap::Args)]
+struct LabelArgs {
+    /// Checkpoint folder written by `mosaud pretrain` (`<out_dir>/checkpoint`).
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Dataset file (D4RL or Minari HDF5).
+    #[arg(long)]
+    dataset: PathBuf,
+    /// Cache folder; default `<checkpoint>/labels`.
+    #[arg(long)]
+    cache_dir: Option<PathBuf>,
+    /// `cpu`, `cuda` or `cuda:N`.
+    #[arg(long, default_value = "cpu")]
+    device: String,
+}
+
+#[derive(clap::Args)]
+struct BenchArgs {
+    /// Take `[skills]` from this config (default: the reference architecture).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Chunks per batch.
+    #[arg(long, default_value_t = 256)]
+    batch: usize,
+    /// Timed training steps.
+    #[arg(long, default_value_t = 20)]
+    steps: u64,
+    /// Untimed steps first (allocator and thread-pool warm-up).
+    #[arg(long, default_value_t = 3)]
+    warmup: u64,
+    /// Torch intra-op threads.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Rows of synthetic data to label (0 skips the labelling benchmark).
+    #[arg(long, default_value_t = 65_536)]
+    label_rows: usize,
+    /// Peak sgemm throughput of this machine in GFLOP/s, for the fraction-of-floor figure.
+    #[arg(long, default_value_t = 300.0)]
+    peak_gflops: f64,
+    /// `cpu`, `cuda` or `cuda:N`.
+    #[arg(long, default_value = "cpu")]
+    device: String,
+}
+
+pub fn run(args: &SkillsArgs) -> Result<()> {
+    match &args.command {
+        SkillsCommand::Label(a) => label(a),
+        SkillsCommand::Bench(a) => bench(a),
+    }
+}
+
+fn label(args: &LabelArgs) -> Result<()> {
+    let device = parse_device(&args.device).map_err(|m| anyhow::anyhow!("--device: {m}"))?;
+    let (vae, meta) = load_skill_model(&args.checkpoint, device)?;
+    let ds = mosaud_data::read_dataset(&args.dataset).with_context(|| format!("--dataset {}", args.dataset.display()))?.dataset;
+    let cache = args.cache_dir.clone().unwrap_or_else(|| args.checkpoint.join("labels"));
+    let t0 = Instant::now();
+    let (labels, cached) = labels_cached(&vae, &meta.weights_sha256, &ds, &cache)?;
+    let secs = t0.elapsed().as_secs_f64();
+    tracing::info!(rows = labels.len(), cached, seconds = secs, rows_per_s = labels.len() as f64 / secs, cache = %cache.display(), "labels ready");
+    Ok(())
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+fn bench(args: &BenchArgs) -> Result<()> {
+    anyhow::ensure!(args.steps > 0 && args.batch > 0, "--steps and --batch must be at least 1");
+    mosaud_core::seed::set_torch_threads(args.threads);
+    let skills: SkillsConfig = match &args.config {
+        Some(p) => MosaudConfig::load(p)?.skills,
+        None => SkillsConfig::default(),
+    };
+    skills.validate()?;
+    // Enough distinct chunks for batches without replacement.
+    let episodes = (args.batch * 2 / 200 + 2).max(4);
+    let ds = synthetic_dataset(&SyntheticSpec { episodes, episode_len: 280, ..Default::default() });
+    let out_dir = std::env::temp_dir().join(format!("mosaud-skills-bench-{}", std::process::id()));
+    let cfg = PretrainConfig {
+        out_dir: out_dir.clone(),
+        steps: u64::MAX,
+        batch_size: args.batch,
+        val_fraction: 0.0,
+        checkpoint_every: u64::MAX,
+        log_every: u64::MAX,
+        device: args.device.clone(),
+        ..Default::default()
+    };
+    let mut run = Pretrainer::open(&ds, &skills, &cfg)?;
+    for _ in 0..args.warmup {
+        run.train_step();
+    }
+    let mut ms: Vec<f64> = (0..args.steps)
+        .map(|_| {
+            let t = Instant::now();
+            run.train_step();
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    // Phases on one fixed batch: forward (with the autograd graph), forward + backward.
+    let data = mosaud_skills::chunks::ChunkData::new(&ds, skills.obs_dim, skills.horizon, run.vae().device());
+    let starts: Vec<usize> = (0..args.batch).map(|i| (i / 200) * 280 + i % 200).collect();
+    let (obs, actions) = data.gather(&starts);
+    let time_ms = |f: &mut dyn FnMut()| {
+        let mut v: Vec<f64> = (0..args.steps.min(10))
+            .map(|_| {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        median(&mut v)
+    };
+    let fwd = time_ms(&mut || {
+        let _ = run.vae().loss(&obs, &actions);
+    });
+    let fwd_bwd = time_ms(&mut || {
+        run.vae().loss(&obs, &actions).loss.backward();
+    });
+    let mean = ms.iter().sum::<f64>() / ms.len() as f64;
+    let med = median(&mut ms);
+    let flops = train_step_flops(&skills, args.batch);
+    let floor_ms = flops / (args.peak_gflops * 1e9) * 1e3;
+    println!("pretrain step: batch {}, {} threads, device {}", args.batch, tch::get_num_threads(), args.device);
+    println!("  median {med:.1} ms/step, mean {mean:.1} ms/step over {} steps ({:.2} steps/s)", args.steps, 1e3 / med);
+    println!(
+        "  {:.2} GFLOP/step (analytic) → {:.1} GFLOP/s; floor at {} GFLOP/s = {floor_ms:.1} ms → {:.2}× the floor",
+        flops / 1e9,
+        flops / 1e9 / (med / 1e3),
+        args.peak_gflops,
+        med / floor_ms
+    );
+    println!("  phases (median): forward {fwd:.1} ms, forward+backward {fwd_bwd:.1} ms, rest of the step (sampling, Adam) ≈ {:.1} ms", med - fwd_bwd);
+    if args.label_rows > 0 {
+        let episodes = args.label_rows.div_ceil(280).max(1);
+        let ds = synthetic_dataset(&SyntheticSpec { episodes, episode_len: 280, ..Default::default() });
+        let vae = run.vae();
+        let _ = label_dataset(vae, &synthetic_dataset(&SyntheticSpec { episodes: 2, episode_len: 280, ..Default::default() }));
+        let t = Instant::now();
+        let labels = label_dataset(vae, &ds);
+        let secs = t.elapsed().as_secs_f64();
+        println!("labelling: {} chunks in {secs:.2} s → {:.0} rows/s (block {})", labels.len(), labels.len() as f64 / secs, skills.labels.block_size);
+    }
+    let _ = std::fs::remove_dir_all(&out_dir);
+    Ok(())
+}
