@@ -64,6 +64,8 @@ pub fn action_from_servo_targets(ctrl: &[f64], base: &[f64], dt: f64) -> Vec<f32
 mod tests {
     use super::*;
 
+    // The MJCF's actuator ctrlrange, verbatim (its 3.1416 is not meant as π).
+    #[allow(clippy::approx_constant)]
     const RANGE: [[f64; 2]; N_ROBOT] = [
         [-2.9671, 2.9671],
         [-1.8326, 1.8326],

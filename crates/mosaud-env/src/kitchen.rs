@@ -5,14 +5,16 @@
 //!    recent noisy observation ([`crate::control`]);
 //! 2. `substeps` (40) `mj_step` calls of 0.002 s with that ctrl held;
 //! 3. a fresh noisy 60-d observation (robot qpos, object qpos, goal block);
-//! 4. task checks on the noisy observation, reward by [`RewardMode`], termination/truncation.
+//! 4. task checks on the noisy observation, reward by [`crate::RewardMode`]
+//!    (online: newly completed targets, terminate when all are done; training/dataset: targets
+//!    satisfied now, never terminate), truncation at `max_episode_steps`.
 //!
 //! Reset puts the fixed D4RL `init_qpos` with zero velocity into freshly reset `MjData`
 //! (`mj_resetData`, so no solver warm start leaks between episodes: same seed → same episode
 //! bit for bit, whatever ran before; D4RL's `set_state` keeps the warm start, which only
 //! changes where the 100-iteration Newton solver starts).
 
-use crate::config::{KitchenConfig, RewardMode};
+use crate::config::KitchenConfig;
 use crate::control::servo_targets;
 use crate::layout::{ACTION_DIM, AGENT_OBS_DIM, FULL_OBS_DIM, INIT_QPOS, N_ROBOT, NQ, NV, OBS_NOISE_AMP};
 use crate::model::{check_kitchen_sizes, load_shared_model};
@@ -234,10 +236,10 @@ impl KitchenEnv {
                 diverged = Some(format!("{what} (index {})", w.lastinfo));
             }
         }
-        if diverged.is_none() {
-            if let Some(i) = self.data.qpos().iter().position(|v| !v.is_finite()) {
-                diverged = Some(format!("qpos[{i}] is {}", self.data.qpos()[i]));
-            }
+        if diverged.is_none()
+            && let Some(i) = self.data.qpos().iter().position(|v| !v.is_finite())
+        {
+            diverged = Some(format!("qpos[{i}] is {}", self.data.qpos()[i]));
         }
         diverged.map_or(Ok(()), Err)
     }
@@ -317,9 +319,3 @@ impl Env for KitchenEnv {
         })
     }
 }
-
-// Training mode is intentionally the dataset code path (§8: same reward, only the limit is the
-// point of the name); keep the match exhaustive so a new mode must decide.
-const _: fn(RewardMode) = |m| match m {
-    RewardMode::Online | RewardMode::Training | RewardMode::Dataset => {}
-};

@@ -106,7 +106,7 @@ where
     let mut skill: Vec<f32> = Vec::new();
     let mut t = 0usize;
     move |obs: &[f32]| {
-        if t % horizon == 0 {
+        if t.is_multiple_of(horizon) {
             skill = high(obs);
         }
         t += 1;

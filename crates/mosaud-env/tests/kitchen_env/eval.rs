@@ -66,7 +66,7 @@ fn same_seed_same_episode_different_seed_different_noise() {
     let obs = quiet.reset(1).unwrap();
     let want: Vec<f32> = quiet.data().qpos().iter().map(|&x| x as f32).collect();
     assert_eq!(obs, want);
-    assert!((obs[26] - 1.00618764).abs() < 1e-6);
+    assert!((f64::from(obs[26]) - 1.006_187_64).abs() < 1e-6);
     let s = quiet.step(&ZERO_ACTION).unwrap();
     let q = quiet.data().qpos();
     let norm = (q[26] * q[26] + q[27] * q[27] + q[28] * q[28] + q[29] * q[29]).sqrt();

@@ -92,7 +92,8 @@ fn compare(a: &[[f64; NQ]], b: &[[f64; NQ]]) -> (f64, Option<(usize, usize)>) {
     for (t, (qa, qb)) in a.iter().zip(b).enumerate() {
         for i in 0..NQ {
             let d = (qa[i] - qb[i]).abs();
-            if !(d <= TOLERANCE) && first_bad.is_none() {
+            // NaN counts as a mismatch.
+            if (d.is_nan() || d > TOLERANCE) && first_bad.is_none() {
                 first_bad = Some((t + 1, i));
             }
             worst = worst.max(if d.is_nan() { f64::INFINITY } else { d });

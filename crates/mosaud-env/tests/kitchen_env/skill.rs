@@ -34,9 +34,9 @@ fn discounted_reward_over_the_horizon() {
     assert_eq!(out.undiscounted_reward(), 4.0);
     // The policy is re-conditioned on the newest observation, with the skill fixed.
     assert_eq!(seen[0].0, s0);
-    for k in 1..4 {
-        assert_eq!(seen[k].0, out.steps[k - 1].observation);
-        assert_eq!(seen[k].1, skill.to_vec());
+    for (k, (obs, z)) in seen.iter().enumerate().skip(1) {
+        assert_eq!(*obs, out.steps[k - 1].observation);
+        assert_eq!(*z, skill.to_vec());
     }
 }
 
