@@ -53,6 +53,15 @@ impl EpisodeResult {
     }
 }
 
+/// Mean episode return: the reference's `evaluation/return` (mean number of completed tasks
+/// in online mode). 0 for no episodes.
+pub fn mean_return(results: &[EpisodeResult]) -> f64 {
+    if results.is_empty() {
+        return 0.0;
+    }
+    results.iter().map(|r| r.episode_return).sum::<f64>() / results.len() as f64
+}
+
 /// Runs one episode of `env` from `seed` with a per-step `policy` until it ends.
 pub fn run_episode<P>(env: &mut KitchenEnv, seed: u64, mut policy: P) -> Result<EpisodeResult, EnvError>
 where

@@ -5,8 +5,11 @@ official MuJoCo Python bindings, transcribed independently from shared/docs/kitc
 (init_qpos §6, velocity->position mapping and pos_bound §5), and writes qpos after every env
 step as raw little-endian float64 (steps x 30) so the comparison is exact.
 
-usage: python parity_mujoco.py MODEL_XML ACTIONS_TXT OUT_BIN
+usage: python parity_mujoco.py MODEL_XML ACTIONS_TXT OUT_BIN [BASE_BIN]
   ACTIONS_TXT: one env step per line, 9 whitespace-separated decimal floats.
+  BASE_BIN: optional raw little-endian float64 (steps x 9): the noisy robot qpos of the
+    observation before each step, used as the servo base instead of the true qpos. This
+    checks D4RL's "ctrl from the most recent noisy observation" with noise on.
 """
 import sys
 
@@ -29,7 +32,7 @@ FRAME_SKIP = 40
 ACT_MID, ACT_AMP, VEL_BOUND = 0.0, 2.0, 10.0
 
 
-def main(xml, actions_path, out_path):
+def main(xml, actions_path, out_path, base_path=None):
     assert mujoco.__version__ == "3.17.0", mujoco.__version__
     model = mujoco.MjModel.from_xml_path(xml)
     data = mujoco.MjData(model)
@@ -41,7 +44,12 @@ def main(xml, actions_path, out_path):
     actions = np.loadtxt(actions_path, dtype=np.float64, ndmin=2)
     out = np.empty((len(actions), model.nq), dtype="<f8")
     last_qpos = data.qpos[:9].copy()  # noise off: the "noisy" observation is the true qpos
+    bases = None
+    if base_path is not None:
+        bases = np.fromfile(base_path, dtype="<f8").reshape(len(actions), 9)
     for t, a in enumerate(actions):
+        if bases is not None:
+            last_qpos = bases[t]
         a = np.clip(a, -1.0, 1.0)
         vel = np.clip(ACT_MID + a * ACT_AMP, -VEL_BOUND, VEL_BOUND)
         ctrl = np.clip(last_qpos + vel * step_duration, POS_BOUND[:, 0], POS_BOUND[:, 1])
@@ -54,4 +62,4 @@ def main(xml, actions_path, out_path):
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:4])
+    main(*sys.argv[1:5])

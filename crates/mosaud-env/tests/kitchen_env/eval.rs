@@ -5,6 +5,8 @@ use mosaud_core::Env;
 use mosaud_env::eval::EvalOptions;
 use mosaud_env::layout::{NQ, OBS_NOISE_AMP};
 use mosaud_env::rng::Xoshiro256;
+use mosaud_env::eval::mean_return;
+use mosaud_env::skill::skill_policy;
 use mosaud_env::{evaluate, KitchenConfig};
 
 /// A per-episode stateful policy: a feedback term on the observation plus seeded noise, so
@@ -26,6 +28,28 @@ fn parallel_evaluation_equals_serial() {
     assert!(serial.iter().all(|r| r.steps == 25 && r.truncated && !r.terminated));
     // Distinct seeds give distinct episodes.
     assert_ne!(serial[0].final_observation, serial[1].final_observation);
+    assert_eq!(mean_return(&serial), 0.0, "random motion completes no task in 25 steps");
+}
+
+#[test]
+fn parallel_evaluation_of_a_skill_policy_equals_serial() {
+    // High level: a seeded random skill every 4 steps; decoder: a fixed linear map of
+    // (obs, skill), as a learned decoder would be, just cheaper.
+    let make = |seed: u64| {
+        let mut rng = Xoshiro256::seed_from_u64(seed);
+        skill_policy(
+            4,
+            move |_obs: &[f32]| (0..8).map(|_| rng.next_signed() as f32).collect(),
+            |obs: &[f32], z: &[f32]| (0..9).map(|i| 0.6 * z[i % 8] - 0.2 * obs[i]).collect(),
+        )
+    };
+    let cfg = KitchenConfig { max_episode_steps: 14, ..KitchenConfig::default() };
+    let seeds = [1, 2, 3];
+    let m = model();
+    let serial = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 1 }, make).unwrap();
+    let parallel = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 3 }, make).unwrap();
+    assert_eq!(serial, parallel);
+    assert!(serial.iter().all(|r| r.steps == 14));
 }
 
 #[test]

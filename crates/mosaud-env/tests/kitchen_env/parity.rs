@@ -37,20 +37,27 @@ fn actions() -> Vec<[f32; 9]> {
         .collect()
 }
 
-/// Rust rollout: qpos after every step.
-fn rust_qpos(actions: &[[f32; 9]]) -> Vec<[f64; NQ]> {
-    let mut env = env(config(&[KitchenTask::Microwave], RewardMode::Dataset, false));
+/// Rust rollout: qpos after every step, and the noisy robot qpos each step's ctrl was based on.
+fn rust_rollout(actions: &[[f32; 9]], noise: bool) -> (Vec<[f64; NQ]>, Vec<[f64; 9]>) {
+    let mut env = env(config(&[KitchenTask::Microwave], RewardMode::Dataset, noise));
     env.reset(0).unwrap();
-    actions
+    let mut bases = Vec::new();
+    let qpos = actions
         .iter()
         .map(|a| {
+            bases.push(env.full_observation()[..9].try_into().unwrap());
             env.step(a).unwrap();
             env.data().qpos().try_into().unwrap()
         })
-        .collect()
+        .collect();
+    (qpos, bases)
 }
 
-fn python_qpos(actions: &[[f32; 9]]) -> Vec<[f64; NQ]> {
+fn rust_qpos(actions: &[[f32; 9]]) -> Vec<[f64; NQ]> {
+    rust_rollout(actions, false).0
+}
+
+fn python_qpos(actions: &[[f32; 9]], bases: Option<&[[f64; 9]]>) -> Vec<[f64; NQ]> {
     let venv = std::env::var_os("MOSAUD_VENV")
         .map(PathBuf::from)
         .or_else(|| option_env!("MOSAUD_VENV").map(PathBuf::from))
@@ -69,7 +76,15 @@ fn python_qpos(actions: &[[f32; 9]]) -> Vec<[f64; NQ]> {
         .collect();
     std::fs::write(&actions_path, text).unwrap();
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/parity_mujoco.py");
-    let out = Command::new(&python).arg(script).arg(&xml).arg(&actions_path).arg(&out_path).output().unwrap();
+    let mut cmd = Command::new(&python);
+    cmd.arg(script).arg(&xml).arg(&actions_path).arg(&out_path);
+    if let Some(bases) = bases {
+        let base_path = dir.path().join("bases.bin");
+        let bytes: Vec<u8> = bases.iter().flatten().flat_map(|x| x.to_le_bytes()).collect();
+        std::fs::write(&base_path, bytes).unwrap();
+        cmd.arg(&base_path);
+    }
+    let out = cmd.output().unwrap();
     assert!(out.status.success(), "parity script failed:\n{}", String::from_utf8_lossy(&out.stderr));
     let bytes = std::fs::read(&out_path).unwrap();
     assert_eq!(bytes.len(), actions.len() * NQ * 8);
@@ -105,7 +120,7 @@ fn compare(a: &[[f64; NQ]], b: &[[f64; NQ]]) -> (f64, Option<(usize, usize)>) {
 #[test]
 fn qpos_matches_mujoco_python_bindings_every_step() {
     let actions = actions();
-    let reference = python_qpos(&actions);
+    let reference = python_qpos(&actions, None);
     let ours = rust_qpos(&actions);
     assert_eq!(ours.len(), STEPS);
     let (worst, first_bad) = compare(&ours, &reference);
@@ -122,4 +137,18 @@ fn qpos_matches_mujoco_python_bindings_every_step() {
     let (_, first_bad) = compare(&rust_qpos(&perturbed), &reference);
     let (step, _) = first_bad.expect("the comparison cannot see a perturbed action");
     assert_eq!(step, 101, "the perturbation should show right after step 100");
+}
+
+#[test]
+fn with_noise_the_servo_base_is_the_noisy_observation() {
+    // Python steps from the noisy robot qpos Rust observed before each step; if Rust based
+    // ctrl on anything else (e.g. the true qpos) the trajectories would split at step 1.
+    let actions = actions();
+    let (ours, bases) = rust_rollout(&actions, true);
+    let reference = python_qpos(&actions, Some(&bases));
+    let (worst, first_bad) = compare(&ours, &reference);
+    assert!(first_bad.is_none(), "noisy-base rollout differs at (step, index) {first_bad:?}; max |diff| {worst:e}");
+    // And the noise matters: the noise-free rollout is a different trajectory.
+    let (_, differs) = compare(&rust_qpos(&actions), &reference);
+    assert_eq!(differs.map(|(step, _)| step), Some(1));
 }
