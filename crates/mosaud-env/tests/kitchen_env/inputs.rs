@@ -6,6 +6,28 @@ use mosaud_env::layout::{INIT_QPOS, NV};
 use mosaud_env::model::check_kitchen_sizes;
 use mosaud_env::{AssetDir, KitchenConfig, KitchenEnv, TaskSelection};
 use mujoco_rs::prelude::MjModel;
+use std::sync::{Arc, Mutex};
+
+/// Collects formatted `tracing` output of the current thread.
+#[derive(Clone, Default)]
+struct Captured(Arc<Mutex<Vec<u8>>>);
+
+impl std::io::Write for Captured {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().unwrap().extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl<'a> tracing_subscriber::fmt::MakeWriter<'a> for Captured {
+    type Writer = Captured;
+    fn make_writer(&'a self) -> Captured {
+        self.clone()
+    }
+}
 
 #[test]
 fn bad_actions_name_the_problem() {
@@ -62,7 +84,14 @@ fn a_diverged_simulation_ends_the_episode_with_an_error() {
     let mut v = [0.0; NV];
     v[0] = 1e11;
     e.set_state(&INIT_QPOS, &v).unwrap();
-    match e.step(&ZERO_ACTION) {
+    let logs = Captured::default();
+    let subscriber = tracing_subscriber::fmt().with_writer(logs.clone()).with_ansi(false).finish();
+    let result = tracing::subscriber::with_default(subscriber, || e.step(&ZERO_ACTION));
+    let text = String::from_utf8(logs.0.lock().unwrap().clone()).unwrap();
+    // MuJoCo's own message (through the log handler) and the env's report, as tracing warnings.
+    assert!(text.contains("WARN") && text.contains("mujoco"), "{text}");
+    assert!(text.contains("kitchen episode ended"), "{text}");
+    match result {
         Err(EnvError::Diverged { step, detail }) => {
             assert_eq!(step, 1);
             assert!(detail.contains("qvel"), "{detail}");
