@@ -138,7 +138,8 @@ fn bench(args: &BenchArgs) -> Result<()> {
                 t.elapsed().as_secs_f64() * 1e3
             })
             .collect();
-        median(&mut v)
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[0]
     };
     let fwd = time_ms(&mut || {
         let _ = run.vae().loss(&obs, &actions);
@@ -148,18 +149,21 @@ fn bench(args: &BenchArgs) -> Result<()> {
     });
     let mean = ms.iter().sum::<f64>() / ms.len() as f64;
     let med = median(&mut ms);
+    // On a shared machine the minimum is the best estimate of the uncontended cost.
+    let best = ms[0];
     let flops = train_step_flops(&skills, args.batch);
     let floor_ms = flops / (args.peak_gflops * 1e9) * 1e3;
     println!("pretrain step: batch {}, {} threads, device {}", args.batch, tch::get_num_threads(), args.device);
-    println!("  median {med:.1} ms/step, mean {mean:.1} ms/step over {} steps ({:.2} steps/s)", args.steps, 1e3 / med);
+    println!("  min {best:.1} / median {med:.1} / mean {mean:.1} ms/step over {} steps ({:.2} steps/s at the median)", args.steps, 1e3 / med);
     println!(
-        "  {:.2} GFLOP/step (analytic) → {:.1} GFLOP/s; floor at {} GFLOP/s = {floor_ms:.1} ms → {:.2}× the floor",
+        "  {:.2} GFLOP/step (analytic); floor at {} GFLOP/s = {floor_ms:.1} ms; min is {:.2}× the floor ({:.0} GFLOP/s), median {:.2}×",
         flops / 1e9,
-        flops / 1e9 / (med / 1e3),
         args.peak_gflops,
+        best / floor_ms,
+        flops / 1e6 / best,
         med / floor_ms
     );
-    println!("  phases (median): forward {fwd:.1} ms, forward+backward {fwd_bwd:.1} ms, rest of the step (sampling, Adam) ≈ {:.1} ms", med - fwd_bwd);
+    println!("  phases (min): forward {fwd:.1} ms, forward+backward {fwd_bwd:.1} ms, rest of the step (sampling, zero_grad, Adam) ≈ {:.1} ms", best - fwd_bwd);
     if args.label_rows > 0 {
         let episodes = args.label_rows.div_ceil(280).max(1);
         let ds = synthetic_dataset(&SyntheticSpec { episodes, episode_len: 280, ..Default::default() });

@@ -16,7 +16,17 @@
 //! ```
 //!
 //! Parameters without a gradient in a step are skipped (their moments and decay untouched),
-//! as torch does for `p.grad is None`.
+//! as torch does for `p.grad is None`. Note that tch's `zero_grad` zeroes gradients in place
+//! rather than dropping them, so once a parameter has had a gradient it keeps being updated
+//! (by its momentum), as torch with `zero_grad(set_to_none=False)`.
+//!
+//! **Speed.** When all parameters share one device and dtype, [`Adam::new`] moves them into
+//! one flat buffer (`set_data`, so every handle to them, the `VarStore`'s included, sees the
+//! same storage) and keeps `m`, `v` flat too; a step is then one gradient `cat` plus eight
+//! whole-buffer ops instead of eight ops per parameter (≈ 30 tensors for the skill VAE, 10
+//! networks' worth in the online phase). The per-parameter path remains for steps where
+//! some gradient is missing. An `Adam` owns its parameters' storage: build one per
+//! parameter set.
 
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -76,8 +86,13 @@ pub struct Adam {
     config: AdamConfig,
     names: Vec<String>,
     params: Vec<Tensor>,
+    /// Per-parameter views into `m_flat` / `v_flat`.
     m: Vec<Tensor>,
     v: Vec<Tensor>,
+    m_flat: Tensor,
+    v_flat: Tensor,
+    /// All parameters as one buffer, when they could be flattened.
+    p_flat: Option<Tensor>,
     step: u64,
 }
 
@@ -85,6 +100,19 @@ impl std::fmt::Debug for Adam {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Adam").field("config", &self.config).field("params", &self.names.len()).field("step", &self.step).finish()
     }
+}
+
+/// Splits a flat buffer into views shaped like `like`.
+fn views(flat: &Tensor, like: &[Tensor]) -> Vec<Tensor> {
+    let mut off = 0;
+    like.iter()
+        .map(|p| {
+            let n = p.numel() as i64;
+            let v = flat.narrow(0, off, n).view(p.size().as_slice());
+            off += n;
+            v
+        })
+        .collect()
 }
 
 impl Adam {
@@ -98,11 +126,25 @@ impl Adam {
 
     /// Optimises the given named parameters (leaf tensors with `requires_grad`).
     pub fn from_named(named: Vec<(String, Tensor)>, config: AdamConfig) -> Self {
-        let zeros = |t: &Tensor| Tensor::zeros_like(t).set_requires_grad(false);
-        let m = named.iter().map(|(_, t)| zeros(t)).collect();
-        let v = named.iter().map(|(_, t)| zeros(t)).collect();
-        let (names, params) = named.into_iter().unzip();
-        Self { config, names, params, m, v, step: 0 }
+        let (names, mut params): (Vec<String>, Vec<Tensor>) = named.into_iter().unzip();
+        let total: i64 = params.iter().map(|p| p.numel() as i64).sum();
+        let (device, kind) = params.first().map_or((tch::Device::Cpu, Kind::Float), |p| (p.device(), p.kind()));
+        let uniform = params.iter().all(|p| p.device() == device && p.kind() == kind);
+        let p_flat = uniform.then(|| {
+            let flat = Tensor::zeros([total], (kind, device));
+            let targets = views(&flat, &params);
+            tch::no_grad(|| {
+                for (p, mut t) in params.iter_mut().zip(targets) {
+                    t.copy_(p);
+                    p.set_data(&t);
+                }
+            });
+            flat
+        });
+        let m_flat = Tensor::zeros([total], (kind, device));
+        let v_flat = Tensor::zeros([total], (kind, device));
+        let (m, v) = (views(&m_flat, &params), views(&v_flat, &params));
+        Self { config, names, params, m, v, m_flat, v_flat, p_flat, step: 0 }
     }
 
     pub fn config(&self) -> &AdamConfig {
@@ -133,30 +175,40 @@ impl Adam {
         self.step();
     }
 
+    /// torch's update for one (flat or single) tensor.
+    fn update(c: &AdamConfig, p: &mut Tensor, m: &mut Tensor, v: &mut Tensor, g: &Tensor, step_size: f64, bias2_sqrt: f64) {
+        if c.weight_decay != 0.0 {
+            let _ = p.g_mul_scalar_(1.0 - c.lr * c.weight_decay);
+        }
+        let _ = m.lerp_(g, 1.0 - c.beta1);
+        let _ = v.g_mul_scalar_(c.beta2);
+        let _ = v.addcmul_(&(g * (1.0 - c.beta2)), g);
+        let mut denom = v.sqrt();
+        let _ = denom.g_div_scalar_(bias2_sqrt);
+        let _ = denom.g_add_scalar_(c.eps);
+        let _ = p.addcdiv_(&(&*m * -step_size), &denom);
+    }
+
     /// Applies one update with the gradients currently stored in the parameters.
     pub fn step(&mut self) {
         self.step += 1;
-        let c = &self.config;
+        let c = self.config.clone();
         let t = self.step as i32;
         let bias1 = 1.0 - c.beta1.powi(t);
         let bias2_sqrt = (1.0 - c.beta2.powi(t)).sqrt();
         let step_size = c.lr / bias1;
+        let grads: Vec<Tensor> = self.params.iter().map(|p| p.grad()).collect();
         tch::no_grad(|| {
-            for ((p, m), v) in self.params.iter_mut().zip(&mut self.m).zip(&mut self.v) {
-                let g = p.grad();
-                if !g.defined() {
-                    continue;
+            if let Some(p_flat) = self.p_flat.as_mut().filter(|_| grads.iter().all(Tensor::defined)) {
+                let flat: Vec<Tensor> = grads.iter().map(|g| g.reshape([-1])).collect();
+                let g = Tensor::cat(&flat, 0);
+                Self::update(&c, p_flat, &mut self.m_flat, &mut self.v_flat, &g, step_size, bias2_sqrt);
+                return;
+            }
+            for (((p, m), v), g) in self.params.iter_mut().zip(&mut self.m).zip(&mut self.v).zip(&grads) {
+                if g.defined() {
+                    Self::update(&c, p, m, v, g, step_size, bias2_sqrt);
                 }
-                if c.weight_decay != 0.0 {
-                    let _ = p.g_mul_scalar_(1.0 - c.lr * c.weight_decay);
-                }
-                let _ = m.lerp_(&g, 1.0 - c.beta1);
-                let _ = v.g_mul_scalar_(c.beta2);
-                let _ = v.addcmul_(&(&g * (1.0 - c.beta2)), &g);
-                let mut denom = v.sqrt();
-                let _ = denom.g_div_scalar_(bias2_sqrt);
-                let _ = denom.g_add_scalar_(c.eps);
-                let _ = p.addcdiv_(&(&*m * -step_size), &denom);
             }
         });
     }
@@ -178,20 +230,24 @@ impl Adam {
         let map: HashMap<&str, &Tensor> = tensors.iter().map(|(n, t)| (n.as_str(), t)).collect();
         let get = |name: String| map.get(name.as_str()).copied().ok_or(AdamStateError::Missing(name));
         let step_t = get(format!("{prefix}step"))?;
-        let mut new_m = Vec::with_capacity(self.names.len());
-        let mut new_v = Vec::with_capacity(self.names.len());
-        for (n, p) in self.names.iter().zip(&self.params) {
-            for (kind, dst) in [("m", &mut new_m), ("v", &mut new_v)] {
+        // Check everything before changing anything.
+        let mut pairs = Vec::with_capacity(2 * self.names.len());
+        for (i, (n, p)) in self.names.iter().zip(&self.params).enumerate() {
+            for kind in ["m", "v"] {
                 let name = format!("{prefix}{kind}.{n}");
                 let t = get(name.clone())?;
                 if t.size() != p.size() {
                     return Err(AdamStateError::Shape { name, got: t.size(), want: p.size() });
                 }
-                dst.push(t.to_kind(p.kind()).to_device(p.device()).detach().copy());
+                pairs.push((i, kind == "m", t));
             }
         }
-        self.m = new_m;
-        self.v = new_v;
+        tch::no_grad(|| {
+            for (i, is_m, t) in pairs {
+                let dst = if is_m { &mut self.m[i] } else { &mut self.v[i] };
+                dst.copy_(&t.to_kind(dst.kind()).to_device(dst.device()));
+            }
+        });
         self.step = step_t.to_kind(Kind::Int64).int64_value(&[0]) as u64;
         Ok(())
     }
@@ -210,11 +266,35 @@ mod tests {
         a.backward_step(&(&w * &w).sum(Kind::Float));
         a.backward_step(&w.sum(Kind::Float));
         let state = a.state_tensors("opt.");
-        let mut b = Adam::new(&vs, AdamConfig::default());
+        let vs2 = nn::VarStore::new(Device::Cpu);
+        let _ = vs2.root().randn("w", &[3, 2], 0.0, 1.0);
+        let mut b = Adam::new(&vs2, AdamConfig::default());
         b.load_state(&state, "opt.").unwrap();
         assert_eq!(b.step_count(), 2);
         assert!(b.m[0].equal(&a.m[0]) && b.v[0].equal(&a.v[0]));
         let e = b.load_state(&state[1..], "opt.").unwrap_err().to_string();
         assert!(e.contains("opt.m.w"), "{e}");
+    }
+
+    #[test]
+    fn flattened_parameters_stay_shared_with_the_var_store() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let a = vs.root().randn("a", &[4], 0.0, 1.0);
+        let b = vs.root().randn("b", &[2, 2], 0.0, 1.0);
+        let mut opt = Adam::new(&vs, AdamConfig { lr: 0.1, ..Default::default() });
+        let before = vs.variables()["b"].copy();
+        opt.backward_step(&((&a * 2.0).sum(Kind::Float) + (&b * &b).sum(Kind::Float)));
+        // The update reached the tensors the VarStore hands out and the originals.
+        let after = &vs.variables()["b"];
+        assert!(!after.equal(&before));
+        assert!(after.equal(&b));
+        // A parameter that never had a gradient: the per-parameter path leaves it untouched.
+        let vs = nn::VarStore::new(Device::Cpu);
+        let a = vs.root().randn("a", &[4], 0.0, 1.0);
+        let b = vs.root().randn("b", &[2, 2], 0.0, 1.0);
+        let mut opt = Adam::new(&vs, AdamConfig { lr: 0.1, ..Default::default() });
+        let (a0, b0) = (a.copy(), b.copy());
+        opt.backward_step(&(&b * &b).sum(Kind::Float));
+        assert!(a.equal(&a0) && !b.equal(&b0));
     }
 }

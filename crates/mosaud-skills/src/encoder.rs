@@ -41,8 +41,8 @@ impl Encoder {
         let feats = self.obs_mlp.forward_t(obs, false);
         let x = Tensor::cat(&[feats, actions.shallow_clone()], 2);
         let out = self.proj.forward(&self.gru.forward(&x).reshape([b, -1]));
-        let mean = out.narrow(1, 0, self.skill_dim);
-        let log_std = out.narrow(1, self.skill_dim, self.skill_dim) * 0.5;
-        (mean, log_std)
+        let mut halves = out.split(self.skill_dim, 1);
+        let log_std = halves.pop().expect("two halves") * 0.5;
+        (halves.pop().expect("two halves"), log_std)
     }
 }
