@@ -13,6 +13,31 @@
 //! - [`kitchen`]: [`KitchenEnv`], the [`mosaud_core::Env`] implementation.
 //! - [`skill`]: running a low-level policy for H steps with a fixed skill.
 //! - [`eval`]: evaluation episodes spread over threads, identical to serial.
+//!
+//! Usage (marked `ignore` because doctest binaries cannot find libtorch/MuJoCo through the
+//! workspace run paths; the same code runs as the `usage_example` integration test):
+//!
+//! ```ignore
+//! use mosaud_core::Env;
+//! use mosaud_env::{evaluate, execute_skill, load_shared_model, EvalOptions, KitchenConfig, KitchenEnv};
+//!
+//! # fn main() -> Result<(), mosaud_core::EnvError> {
+//! let model = load_shared_model()?; // verified assets, loaded once, shared by every env
+//! let mut env = KitchenEnv::with_model(model.clone(), KitchenConfig::default())?;
+//! let s0 = env.reset(7)?; // 30-d agent observation (goal block masked)
+//! let decoder = |obs: &[f32], skill: &[f32]| vec![0.1 * skill[0] - 0.01 * obs[0]; 9];
+//! let out = execute_skill(&mut env, &s0, &[0.5; 8], 4, 0.99, decoder)?;
+//! println!("R = {}, mask = {}, done = {}", out.transition.reward, out.transition.mask, out.transition.done);
+//!
+//! // Ten eval episodes on two threads; identical to `threads: 1`.
+//! let seeds: Vec<u64> = (43..53).collect();
+//! let results = evaluate(&model, &KitchenConfig::default(), &seeds, EvalOptions { threads: 2 }, |_seed| {
+//!     |_obs: &[f32]| vec![0.0f32; 9]
+//! })?;
+//! println!("mean return {}", mosaud_env::eval::mean_return(&results));
+//! # Ok(())
+//! # }
+//! ```
 
 pub mod assets;
 pub mod config;

@@ -98,3 +98,24 @@ fn same_seed_same_episode_different_seed_different_noise() {
     assert_eq!(s.observation.len(), quiet.observation_dim());
     assert_eq!(quiet.full_observation_f32().len(), 60);
 }
+
+/// The usage example of the crate docs (`src/lib.rs`), kept compiling and running here.
+#[test]
+fn usage_example() -> Result<(), mosaud_core::EnvError> {
+    use mosaud_env::{execute_skill, load_shared_model, KitchenEnv};
+    let model = load_shared_model()?; // verified assets, loaded once, shared by every env
+    let mut env = KitchenEnv::with_model(model.clone(), KitchenConfig::default())?;
+    let s0 = env.reset(7)?; // 30-d agent observation (goal block masked)
+    let decoder = |obs: &[f32], skill: &[f32]| vec![0.1 * skill[0] - 0.01 * obs[0]; 9];
+    let out = execute_skill(&mut env, &s0, &[0.5; 8], 4, 0.99, decoder)?;
+    println!("R = {}, mask = {}, done = {}", out.transition.reward, out.transition.mask, out.transition.done);
+
+    // Ten eval episodes on two threads; identical to `threads: 1`.
+    let seeds: Vec<u64> = (43..45).collect(); // the docs use 43..53; two keep the test quick
+    let results = evaluate(&model, &KitchenConfig::default(), &seeds, EvalOptions { threads: 2 }, |_seed| {
+        |_obs: &[f32]| vec![0.0f32; 9]
+    })?;
+    println!("mean return {}", mosaud_env::eval::mean_return(&results));
+    assert_eq!(results.len(), 2);
+    Ok(())
+}
