@@ -67,6 +67,8 @@ pub struct ScriptedKitchen {
     arm: ArmModel,
     /// Longest episode before it is cut (a failed one).
     pub step_cap: usize,
+    /// Wall time spent inside `KitchenEnv::step` (physics), summed over episodes.
+    pub physics: std::time::Duration,
 }
 
 impl ScriptedKitchen {
@@ -78,7 +80,7 @@ impl ScriptedKitchen {
         };
         let ids = SceneIds::resolve(&model)?;
         let arm = ArmModel::new(&model);
-        Ok(Self { env: KitchenEnv::with_model(model, config)?, ids, arm, step_cap })
+        Ok(Self { env: KitchenEnv::with_model(model, config)?, ids, arm, step_cap, physics: std::time::Duration::ZERO })
     }
 
     fn scene(&self) -> Scene {
@@ -132,14 +134,14 @@ impl ScriptedKitchen {
                     (phase.target)(&scene, &start).as_slice(),
                     scene.kettle_pos.as_slice(),
                     &scene.qpos[17..23],
-                    crate::arm::rotation_error(&phase.rot.unwrap_or(r0), &scene.ee_rot).norm(),
+                    crate::arm::rotation_error(&phase.rotation(&scene, r0), &scene.ee_rot).norm(),
                     &scene.qpos[..7]
                 );
                 return Ok(());
             }
             let cmd = ArmCommand {
                 target: (phase.target)(&scene, &start),
-                rot: phase.rot.unwrap_or(r0),
+                rot: phase.rotation(&scene, r0),
                 kp: style.kp,
                 vmax: phase.vmax,
                 gripper: phase.gripper,
@@ -152,7 +154,10 @@ impl ScriptedKitchen {
             let action: Vec<f32> = a.iter().map(|&x| x as f32).collect();
             ep.observations.extend(obs.iter().map(|&x| x as f32));
             ep.actions.extend_from_slice(&action);
-            let step = self.env.step(&action)?;
+            let t0 = std::time::Instant::now();
+            let step = self.env.step(&action);
+            self.physics += t0.elapsed();
+            let step = step?;
             ep.satisfied.push(step.info.satisfied.bits());
             if let Some((k, task)) = current {
                 if ep.completed_at[k].is_none() && step.info.satisfied.contains(task) {

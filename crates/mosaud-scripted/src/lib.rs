@@ -8,13 +8,18 @@
 //! - [`phase`]: one waypoint-with-exit step of a state machine;
 //! - [`style`]: per-episode randomisation from the seed;
 //! - [`subtasks`]: a state machine per subtask;
-//! - [`episode`]: running a plan in a [`mosaud_env::KitchenEnv`] and recording it.
+//! - [`episode`]: running a plan in a [`mosaud_env::KitchenEnv`] and recording it;
+//! - [`plans`]: the original demo folders' plans and counts;
+//! - [`generate`]: parallel, seed-deterministic assembly of kitchen-complete/-partial/-mixed.
 
 pub mod arm;
 pub mod episode;
+pub mod generate;
 pub mod phase;
+pub mod plans;
 pub mod scene;
 pub mod style;
 pub mod subtasks;
 
 pub use episode::{Episode, EpisodeError, ScriptedKitchen};
+pub use generate::{EndMarker, GenerateSpec, GenerationReport, generate};

@@ -6,6 +6,8 @@ use nalgebra::{Matrix3, Vector3};
 
 /// Target as a function of the current scene and the scene when the phase began.
 pub type TargetFn = Box<dyn Fn(&Scene, &Scene) -> Vector3<f64> + Send + Sync>;
+/// Orientation target as a function of the current scene.
+pub type RotFn = Box<dyn Fn(&Scene) -> Matrix3<f64> + Send + Sync>;
 /// Early exit test on the current scene.
 pub type ExitFn = Box<dyn Fn(&Scene) -> bool + Send + Sync>;
 
@@ -19,7 +21,7 @@ pub struct Phase {
     pub gripper: f64,
     pub vmax: f64,
     /// Orientation target; `None` = the reset orientation R₀.
-    pub rot: Option<Matrix3<f64>>,
+    pub rot: Option<RotFn>,
     /// Ends the phase once the end effector is this close to the target.
     pub tol: Option<f64>,
     pub exit: Option<ExitFn>,
@@ -52,8 +54,19 @@ impl Phase {
     }
 
     pub fn rot(mut self, r: Matrix3<f64>) -> Self {
-        self.rot = Some(r);
+        self.rot = Some(Box::new(move |_| r));
         self
+    }
+
+    /// An orientation target that follows the scene (e.g. a door being opened).
+    pub fn rot_with(mut self, f: impl Fn(&Scene) -> Matrix3<f64> + Send + Sync + 'static) -> Self {
+        self.rot = Some(Box::new(f));
+        self
+    }
+
+    /// The orientation target at this scene (`r0` when the phase sets none).
+    pub fn rotation(&self, scene: &Scene, r0: Matrix3<f64>) -> Matrix3<f64> {
+        self.rot.as_ref().map_or(r0, |f| f(scene))
     }
 
     pub fn until(mut self, f: impl Fn(&Scene) -> bool + Send + Sync + 'static) -> Self {

@@ -1,7 +1,9 @@
 //! One small state machine (a list of [`Phase`]s) per kitchen subtask, built from the scene at
 //! the moment the subtask starts.
 
+mod hinge;
 mod kettle;
+mod knob;
 mod light;
 mod microwave;
 mod slide;
@@ -21,8 +23,8 @@ pub struct Ctx<'a> {
     pub style: &'a mut Style,
 }
 
-/// Subtasks with a controller.
-pub const SCRIPTED: [KitchenTask; 4] = [KitchenTask::Microwave, KitchenTask::Kettle, KitchenTask::LightSwitch, KitchenTask::SlideCabinet];
+/// Subtasks with a controller: all seven.
+pub const SCRIPTED: [KitchenTask; 7] = KitchenTask::ALL;
 
 /// The phases that perform `task` from the current scene; `None` for a task without a controller.
 pub fn phases(task: KitchenTask, ctx: &mut Ctx) -> Option<Vec<Phase>> {
@@ -31,6 +33,8 @@ pub fn phases(task: KitchenTask, ctx: &mut Ctx) -> Option<Vec<Phase>> {
         KitchenTask::Kettle => kettle::phases(ctx),
         KitchenTask::LightSwitch => light::phases(ctx),
         KitchenTask::SlideCabinet => slide::phases(ctx),
-        _ => return None,
+        KitchenTask::HingeCabinet => hinge::phases(ctx),
+        KitchenTask::BottomBurner => knob::phases(ctx, 1, 11),
+        KitchenTask::TopBurner => knob::phases(ctx, 3, 15),
     })
 }

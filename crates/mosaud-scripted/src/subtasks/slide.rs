@@ -1,5 +1,5 @@
-//! Slide cabinet (`kitchen-env.md` §14.3): from the left of the handle at z 2.45, push the
-//! door toward +x until it (qpos 19) is well open.
+//! Slide cabinet (`kitchen-env.md` §14.3): come in from the front to the left of the handle
+//! at z 2.45, push the door toward +x until it (qpos 19) is well open.
 
 use super::Ctx;
 use crate::phase::{CLOSED, Phase};
@@ -9,11 +9,15 @@ pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
     let s = ctx.style.speed;
     let sl = ctx.start.slide;
     let z = 2.45 + ctx.style.uniform(-0.015, 0.015);
-    let behind = Vector3::new(sl.x - 0.12, sl.y - 0.035, z) + ctx.style.jitter(0.008);
+    // An open right hinge door stands where the usual run-up is; start closer to the handle then.
+    let run_up = if ctx.start.qpos[21] > 0.3 { 0.045 } else { 0.12 };
+    let behind = Vector3::new(sl.x - run_up, sl.y - 0.035, z) + ctx.style.jitter(0.008);
+    let in_front = Vector3::new(behind.x, sl.y - 0.25, z);
     let open_to = ctx.style.uniform(0.3, 0.4);
     vec![
         Phase::to("slide: up to push height", 10, move |sc, _| Vector3::new(sc.ee_pos.x, sc.ee_pos.y, z)).vmax(0.9 * s).tol(0.04),
-        Phase::fixed("slide: left of the handle", 30, behind).vmax(0.9 * s).tol(0.02),
+        Phase::fixed("slide: in front", 25, in_front).vmax(0.9 * s).tol(0.03),
+        Phase::fixed("slide: left of the handle", 25, behind).vmax(0.5 * s).tol(0.02),
         Phase::fixed("slide: push", 40, Vector3::new(sl.x + 0.45, sl.y - 0.015, z))
             .gripper(CLOSED)
             .vmax(0.6 * s)
