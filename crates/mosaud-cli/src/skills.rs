@@ -61,6 +61,9 @@ struct BenchArgs {
     /// Rows of synthetic data to label (0 skips the labelling benchmark).
     #[arg(long, default_value_t = 65_536)]
     label_rows: usize,
+    /// Chunks per labelling forward pass (default: the config's `skills.labels.block_size`).
+    #[arg(long)]
+    label_block: Option<usize>,
     /// Peak sgemm throughput of this machine in GFLOP/s, for the fraction-of-floor figure.
     #[arg(long, default_value_t = 300.0)]
     peak_gflops: f64,
@@ -96,10 +99,13 @@ fn median(v: &mut [f64]) -> f64 {
 fn bench(args: &BenchArgs) -> Result<()> {
     anyhow::ensure!(args.steps > 0 && args.batch > 0, "--steps and --batch must be at least 1");
     mosaud_core::seed::set_torch_threads(args.threads);
-    let skills: SkillsConfig = match &args.config {
+    let mut skills: SkillsConfig = match &args.config {
         Some(p) => MosaudConfig::load(p)?.skills,
         None => SkillsConfig::default(),
     };
+    if let Some(b) = args.label_block {
+        skills.labels.block_size = b;
+    }
     skills.validate()?;
     // Enough distinct chunks for batches without replacement.
     let episodes = (args.batch * 2 / 200 + 2).max(4);
