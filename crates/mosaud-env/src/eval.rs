@@ -17,7 +17,8 @@ use std::sync::{Arc, Mutex};
 /// How to spread the episodes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EvalOptions {
-    /// Worker threads (clamped to 1..=number of episodes). 1 = serial on the calling thread.
+    /// Worker threads, capped at the number of episodes. 1 = serial on the calling thread;
+    /// 0 = one per available core.
     pub threads: usize,
 }
 
@@ -114,7 +115,11 @@ where
     P: FnMut(&[f32]) -> Vec<f32>,
 {
     config.validate()?;
-    let threads = options.threads.clamp(1, seeds.len().max(1));
+    let wanted = match options.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    };
+    let threads = wanted.clamp(1, seeds.len().max(1));
     if threads == 1 {
         let mut env = KitchenEnv::with_model(model.clone(), config.clone())?;
         return seeds.iter().map(|&s| run_episode(&mut env, s, make_policy(s))).collect();

@@ -49,6 +49,8 @@ fn parallel_evaluation_of_a_skill_policy_equals_serial() {
     let serial = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 1 }, make).unwrap();
     let parallel = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 3 }, make).unwrap();
     assert_eq!(serial, parallel);
+    let all_cores = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 0 }, make).unwrap();
+    assert_eq!(serial, all_cores);
     assert!(serial.iter().all(|r| r.steps == 14));
 }
 
