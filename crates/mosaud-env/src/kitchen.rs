@@ -164,6 +164,12 @@ impl KitchenEnv {
         self.obs[..AGENT_OBS_DIM].iter().map(|&x| x as f32).collect()
     }
 
+    /// All seven tasks satisfied on the latest (noisy) observation, the same check `step`
+    /// reports in [`KitchenInfo::satisfied`] (e.g. right after `reset` or `set_state`).
+    pub fn satisfied(&self) -> TaskMask {
+        TaskMask::satisfied_by(&self.obs[..NQ])
+    }
+
     /// Env steps taken in the current episode.
     pub fn elapsed_steps(&self) -> usize {
         self.steps
@@ -297,7 +303,7 @@ impl Env for KitchenEnv {
         }
         self.observe();
 
-        let satisfied = TaskMask::satisfied_by(&self.obs[..NQ]);
+        let satisfied = self.satisfied();
         let satisfied_targets = satisfied.intersection(self.targets);
         let newly_completed = satisfied_targets.difference(self.completed);
         self.completed = self.completed.union(newly_completed);

@@ -31,6 +31,20 @@ fn thresholds_of_all_seven_tasks_on_hand_set_states() {
 }
 
 #[test]
+fn env_thresholds_of_all_seven_tasks_on_hand_set_states() {
+    // Through the env (noise off): set the state, read the observation's task check.
+    let mut e = env(config(&KitchenTask::ALL, RewardMode::Dataset, false));
+    e.reset(0).unwrap();
+    assert!(e.satisfied().is_empty());
+    for task in KitchenTask::ALL {
+        for (offset, want) in [(0.299_99, true), (-0.299_99, true), (0.300_01, false), (-0.300_01, false)] {
+            e.set_state(&qpos_at_distance(task, offset), &[0.0; NV]).unwrap();
+            assert_eq!(e.satisfied(), if want { TaskMask::from_tasks(&[task]) } else { TaskMask::EMPTY }, "{task} at {offset}");
+        }
+    }
+}
+
+#[test]
 fn env_checks_tasks_on_the_observation_after_set_state() {
     // Just inside / just outside on the microwave door (a 1-d task, noise off).
     for (offset, want) in [(0.25, true), (0.35, false)] {
