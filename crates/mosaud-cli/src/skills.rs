@@ -23,6 +23,29 @@ enum SkillsCommand {
     Label(LabelArgs),
     /// Time pretraining steps and labelling on synthetic kitchen-shaped data.
     Bench(BenchArgs),
+    /// Skill-replay check: encode each H-step chunk of demo episodes to its posterior mean
+    /// and run the skill decoder closed-loop in the kitchen from the demo's start state,
+    /// one skill per H steps; report which of the demo's own task completions reappear.
+    Replay(ReplayArgs),
+}
+
+#[derive(clap::Args)]
+struct ReplayArgs {
+    /// Checkpoint folder written by `mosaud pretrain`.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Dataset file with the demos (D4RL or Minari HDF5).
+    #[arg(long)]
+    dataset: PathBuf,
+    /// Replay the first N episodes.
+    #[arg(long, default_value_t = 10)]
+    episodes: usize,
+    /// Sample decoder actions (as the reference's evaluation does) instead of taking the mean.
+    #[arg(long)]
+    sample: bool,
+    /// Seed of the env's observation noise (episode e uses seed + e) and of torch's sampling.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
 }
 
 #[derive(clap::Args)]
@@ -76,6 +99,7 @@ pub fn run(args: &SkillsArgs) -> Result<()> {
     match &args.command {
         SkillsCommand::Label(a) => label(a),
         SkillsCommand::Bench(a) => bench(a),
+        SkillsCommand::Replay(a) => replay(a),
     }
 }
 
@@ -88,6 +112,78 @@ fn label(args: &LabelArgs) -> Result<()> {
     let (labels, cached) = labels_cached(&vae, &meta.weights_sha256, &ds, &cache)?;
     let secs = t0.elapsed().as_secs_f64();
     tracing::info!(rows = labels.len(), cached, seconds = secs, rows_per_s = labels.len() as f64 / secs, cache = %cache.display(), "labels ready");
+    Ok(())
+}
+
+/// `qpos` of a dataset row: the first 30 observation entries (robot 9 + objects 21).
+fn row_qpos(ds: &mosaud_data::Dataset, row: usize) -> Vec<f64> {
+    ds.observation(row)[..mosaud_env::layout::NQ].iter().map(|&x| f64::from(x)).collect()
+}
+
+fn replay(args: &ReplayArgs) -> Result<()> {
+    use mosaud_core::{Env, SkillModel};
+    use mosaud_env::{KitchenConfig, KitchenEnv, KitchenTask, RewardMode, TaskMask, TaskSelection};
+    use tch::{Device, Tensor};
+
+    let (vae, _) = load_skill_model(&args.checkpoint, Device::Cpu)?;
+    let ds = mosaud_data::read_dataset(&args.dataset).with_context(|| format!("--dataset {}", args.dataset.display()))?.dataset;
+    let h = vae.horizon();
+    let episodes: Vec<_> = ds.episodes().into_iter().take(args.episodes).collect();
+    anyhow::ensure!(!episodes.is_empty(), "--dataset {}: no episodes", args.dataset.display());
+    let longest = episodes.iter().map(|r| r.len()).max().unwrap_or(0);
+    // Every task a target, so `satisfied` covers all seven; no early end, no 280 cap (demos
+    // can be longer).
+    let config = KitchenConfig {
+        tasks: TaskSelection::List(KitchenTask::ALL.to_vec()),
+        reward_mode: RewardMode::Dataset,
+        max_episode_steps: longest + h,
+        ..Default::default()
+    };
+    let mut env = KitchenEnv::new(config)?;
+    let data = mosaud_skills::chunks::ChunkData::new(&ds, vae.observation_dim(), h, Device::Cpu);
+    mosaud_core::seed::seed_torch(mosaud_core::seed::derive_seed(args.seed, "skills/replay"));
+    let (mut demo_n, mut hit_n) = ([0usize; 7], [0usize; 7]);
+    for (e, span) in episodes.iter().enumerate() {
+        let start_tasks = TaskMask::satisfied_by(&row_qpos(&ds, span.start));
+        let demo = span.clone().fold(TaskMask::default(), |m, i| m.union(TaskMask::satisfied_by(&row_qpos(&ds, i)))).difference(start_tasks);
+        let starts: Vec<usize> = (span.start..span.end).step_by(h).filter(|&s| s + h <= span.end).collect();
+        let (o, a) = data.gather(&starts);
+        let skills = vae.label(&o, &a);
+        env.reset(args.seed + e as u64)?;
+        // The recorded (noisy) qpos as the start state; demos start at rest, so qvel = 0.
+        let mut obs = env.set_state(&row_qpos(&ds, span.start), &[0.0; mosaud_env::layout::NV])?;
+        let init = env.satisfied();
+        let mut seen = TaskMask::default();
+        'skills: for k in 0..starts.len() {
+            let skill = skills.get(k as i64).unsqueeze(0);
+            for _ in 0..h {
+                let s = Tensor::from_slice(&obs[..vae.observation_dim()]).unsqueeze(0);
+                let action: Vec<f32> = Vec::try_from(vae.act(&s, &skill, !args.sample).squeeze_dim(0))?;
+                let step = env.step(&action)?;
+                seen = seen.union(step.info.satisfied);
+                let done = step.done();
+                obs = step.observation;
+                if done {
+                    break 'skills;
+                }
+            }
+        }
+        let reproduced = seen.difference(init).intersection(demo);
+        tracing::info!(episode = e, demo_tasks = demo.len(), reproduced = reproduced.len(), "replayed");
+        for (t, task) in KitchenTask::ALL.iter().enumerate() {
+            demo_n[t] += usize::from(demo.contains(*task));
+            hit_n[t] += usize::from(reproduced.contains(*task));
+        }
+    }
+    println!("skill replay: {} episodes of {}, {} decoder actions", episodes.len(), args.dataset.display(), if args.sample { "sampled" } else { "mean" });
+    println!("{:<15} {:>6} {:>11} {:>9}", "task", "demos", "reproduced", "fraction");
+    for (t, task) in KitchenTask::ALL.iter().enumerate() {
+        if demo_n[t] > 0 {
+            println!("{:<15} {:>6} {:>11} {:>9.2}", task.name(), demo_n[t], hit_n[t], hit_n[t] as f64 / demo_n[t] as f64);
+        }
+    }
+    let (d, r): (usize, usize) = (demo_n.iter().sum(), hit_n.iter().sum());
+    println!("{:<15} {:>6} {:>11} {:>9.2}", "all", d, r, if d > 0 { r as f64 / d as f64 } else { f64::NAN });
     Ok(())
 }
 
