@@ -1,12 +1,15 @@
 //! `mosaud demo`: the short end-to-end job that exercises MuJoCo and tch together.
 //!
-//! It runs kitchen episodes with smooth random joint-velocity actions (D4RL's mapping:
-//! servo target = qpos + 2·a·0.08, 40 substeps per step), then fits an MLP that predicts the
-//! change of the robot's joint positions from (qpos, action), and reports the loss before and
-//! after. Later issues replace this with `mosaud train`.
+//! It runs kitchen episodes through [`KitchenEnv`] (D4RL semantics: noisy observations,
+//! velocity actions realised by position servos, 40 substeps per step) with smooth random
+//! actions, then fits an MLP that predicts the change of the robot's joint positions from
+//! (observation, action), and reports the loss before and after. Later issues replace this
+//! with `mosaud train`.
 
 use anyhow::{ensure, Result};
 use mosaud_core::seed::{derive_seed, seed_torch, splitmix64};
+use mosaud_core::Env;
+use mosaud_env::{KitchenConfig, KitchenEnv};
 use mosaud_nn::{Init, Mlp, MlpConfig};
 use std::time::Instant;
 use tch::nn::{self, ModuleT, OptimizerConfig};
@@ -14,66 +17,69 @@ use tch::{Device, Kind, Tensor};
 
 #[derive(clap::Args)]
 pub struct DemoArgs {
-    /// Episodes to simulate (280 steps each).
+    /// Episodes to simulate (up to 280 steps each).
     #[arg(long, default_value_t = 2)]
     episodes: usize,
     /// Gradient steps for the network.
     #[arg(long, default_value_t = 400)]
     train_steps: usize,
-    /// Master seed (actions and network initialisation).
+    /// Master seed (env noise, actions and network initialisation get separate streams).
     #[arg(long, default_value_t = 1)]
     seed: u64,
 }
 
-const STEPS: usize = 280;
-const SUBSTEPS: usize = 40;
+/// Robot joints whose motion the network predicts.
+const N_ROBOT: usize = 9;
 
-fn uniform(state: &mut u64) -> f64 {
+fn uniform(state: &mut u64) -> f32 {
     *state = splitmix64(*state);
-    (*state >> 11) as f64 / (1u64 << 53) as f64
+    ((*state >> 40) as f32) / (1u32 << 24) as f32
 }
 
 pub fn run(args: &DemoArgs) -> Result<()> {
     ensure!(args.episodes > 0, "--episodes must be at least 1");
-    let assets = mosaud_env::AssetDir::locate()?;
-    let model = mosaud_env::load_kitchen_model(&assets)?;
+    let mut env = KitchenEnv::new(KitchenConfig::default())?;
     tracing::info!(mujoco = mosaud_env::mujoco_version(), "kitchen model loaded");
+    let (obs_dim, act_dim) = (env.observation_dim(), env.action_dim());
 
     // 1. Simulate.
     let mut rng = derive_seed(args.seed, "demo/actions");
-    let (mut inputs, mut targets) = (Vec::new(), Vec::new());
+    let (mut inputs, mut targets): (Vec<f32>, Vec<f32>) = (Vec::new(), Vec::new());
+    let (mut steps, mut completed) = (0usize, 0usize);
     let t0 = Instant::now();
-    for _ in 0..args.episodes {
-        let mut data = model.make_data();
-        let mut action = [0.0f64; 9];
-        for _ in 0..STEPS {
-            let q: Vec<f64> = data.qpos()[..9].to_vec();
+    for episode in 0..args.episodes {
+        let mut obs = env.reset(derive_seed(args.seed, "env/demo") + episode as u64)?;
+        let mut action = vec![0.0f32; act_dim];
+        loop {
             for a in action.iter_mut() {
                 // Smooth random walk in [-1, 1], so the arm moves rather than jitters.
                 *a = (0.9 * *a + 0.3 * (2.0 * uniform(&mut rng) - 1.0)).clamp(-1.0, 1.0);
             }
-            for j in 0..9 {
-                data.ctrl_mut()[j] = q[j] + 2.0 * action[j] * 0.08;
+            let step = env.step(&action)?;
+            inputs.extend(obs.iter().chain(action.iter()));
+            targets.extend(step.observation[..N_ROBOT].iter().zip(&obs[..N_ROBOT]).map(|(b, a)| b - a));
+            steps += 1;
+            obs = step.observation;
+            if step.terminated || step.truncated {
+                completed += step.info.completion_count();
+                break;
             }
-            for _ in 0..SUBSTEPS {
-                data.step();
-            }
-            let q2 = &data.qpos()[..9];
-            ensure!(q2.iter().all(|v| v.is_finite()), "simulation diverged");
-            inputs.extend(q.iter().chain(action.iter()).map(|&v| v as f32));
-            targets.extend(q2.iter().zip(&q).map(|(b, a)| (b - a) as f32));
         }
     }
     let sim_s = t0.elapsed().as_secs_f64();
-    let n = (args.episodes * STEPS) as i64;
-    println!("simulated {n} env steps ({} substeps) in {sim_s:.2} s: {:.0} env steps/s", n as usize * SUBSTEPS, n as f64 / sim_s);
+    println!(
+        "simulated {steps} kitchen env steps in {sim_s:.2} s ({:.0} env steps/s); random actions completed {completed} task(s)",
+        steps as f64 / sim_s
+    );
 
-    // 2. Fit Δq ≈ f(q, a).
+    // 2. Fit Δq ≈ f(obs, a).
     seed_torch(derive_seed(args.seed, "torch"));
-    let x = Tensor::from_slice(&inputs).view([n, 18]);
-    let y = Tensor::from_slice(&targets).view([n, 9]) * 10.0; // decimetres: a friendlier scale
+    let n = steps as i64;
+    let width = (obs_dim + act_dim) as i64;
+    let x = Tensor::from_slice(&inputs).view([n, width]);
+    let y = Tensor::from_slice(&targets).view([n, N_ROBOT as i64]) * 10.0; // a friendlier scale
     let vs = nn::VarStore::new(Device::Cpu);
-    let net = Mlp::new(&vs.root(), 18, 9, &MlpConfig::relu(&[128, 128]), Init::XAVIER_UNIFORM, Init::XAVIER_UNIFORM);
+    let net = Mlp::new(&vs.root(), width, N_ROBOT as i64, &MlpConfig::relu(&[128, 128]), Init::XAVIER_UNIFORM, Init::XAVIER_UNIFORM);
     let mut opt = nn::Adam::default().build(&vs, 1e-3)?;
     let loss = |net: &Mlp| (net.forward_t(&x, false) - &y).square().mean(Kind::Float);
     let before = tch::no_grad(|| loss(&net)).double_value(&[]);
@@ -84,7 +90,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     }
     let after = tch::no_grad(|| loss(&net)).double_value(&[]);
     println!(
-        "trained a 18→128→128→9 MLP for {} Adam steps in {:.2} s: loss {before:.4} → {after:.4} ({:.1}× lower)",
+        "trained a {width}→128→128→{N_ROBOT} MLP for {} Adam steps in {:.2} s: loss {before:.4} → {after:.4} ({:.1}× lower)",
         args.train_steps,
         t1.elapsed().as_secs_f64(),
         before / after.max(1e-12)

@@ -50,7 +50,8 @@ fn mujoco_log_handler(message: &MjLogMessage) {
     match message.level() {
         MjtLogLevel::mjLOG_ERROR => tracing::error!(target: "mujoco", "{} {}", message.subject(), body),
         MjtLogLevel::mjLOG_WARNING => tracing::warn!(target: "mujoco", "{} {}", message.subject(), body),
-        MjtLogLevel::mjLOG_INFO => tracing::info!(target: "mujoco", "{} {}", message.subject(), body),
+        // MuJoCo's info messages are compiler timings and the like: debug detail, not news.
+        MjtLogLevel::mjLOG_INFO => tracing::debug!(target: "mujoco", "{} {}", message.subject(), body),
         _ => tracing::debug!(target: "mujoco", "{} {}", message.subject(), body),
     }
 }
