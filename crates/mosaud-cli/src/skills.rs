@@ -43,6 +43,10 @@ struct ReplayArgs {
     /// Sample decoder actions (as the reference's evaluation does) instead of taking the mean.
     #[arg(long)]
     sample: bool,
+    /// Baseline: replay the demo's recorded actions open-loop instead of the skills (checks
+    /// that the start state and the env reproduce the demo at all).
+    #[arg(long)]
+    demo_actions: bool,
     /// Seed of the env's observation noise (episode e uses seed + e) and of torch's sampling.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -156,9 +160,13 @@ fn replay(args: &ReplayArgs) -> Result<()> {
         let mut seen = TaskMask::default();
         'skills: for k in 0..starts.len() {
             let skill = skills.get(k as i64).unsqueeze(0);
-            for _ in 0..h {
-                let s = Tensor::from_slice(&obs[..vae.observation_dim()]).unsqueeze(0);
-                let action: Vec<f32> = Vec::try_from(vae.act(&s, &skill, !args.sample).squeeze_dim(0))?;
+            for j in 0..h {
+                let action: Vec<f32> = if args.demo_actions {
+                    ds.action(starts[k] + j).to_vec()
+                } else {
+                    let s = Tensor::from_slice(&obs[..vae.observation_dim()]).unsqueeze(0);
+                    Vec::try_from(vae.act(&s, &skill, !args.sample).squeeze_dim(0))?
+                };
                 let step = env.step(&action)?;
                 seen = seen.union(step.info.satisfied);
                 let done = step.done();
@@ -175,7 +183,12 @@ fn replay(args: &ReplayArgs) -> Result<()> {
             hit_n[t] += usize::from(reproduced.contains(*task));
         }
     }
-    println!("skill replay: {} episodes of {}, {} decoder actions", episodes.len(), args.dataset.display(), if args.sample { "sampled" } else { "mean" });
+    let what = match (args.demo_actions, args.sample) {
+        (true, _) => "the demos' own actions, open loop",
+        (false, true) => "sampled decoder actions",
+        (false, false) => "mean decoder actions",
+    };
+    println!("skill replay: {} episodes of {}, {what}", episodes.len(), args.dataset.display());
     println!("{:<15} {:>6} {:>11} {:>9}", "task", "demos", "reproduced", "fraction");
     for (t, task) in KitchenTask::ALL.iter().enumerate() {
         if demo_n[t] > 0 {
