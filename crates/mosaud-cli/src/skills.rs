@@ -262,6 +262,13 @@ fn bench(args: &BenchArgs) -> Result<()> {
     let fwd_bwd = time_ms(&mut || {
         run.vae().loss(&obs, &actions).loss.backward();
     });
+    // The optimiser alone, on a copy of the model with gradients in place.
+    let adam_ms = {
+        let vae = mosaud_skills::SkillVae::new(&skills, run.vae().device());
+        let mut opt = mosaud_nn::Adam::new(vae.var_store(), PretrainConfig::default().adam);
+        vae.loss(&obs, &actions).loss.backward();
+        time_ms(&mut || opt.step())
+    };
     let mean = ms.iter().sum::<f64>() / ms.len() as f64;
     let med = median(&mut ms);
     // On a shared machine the minimum is the best estimate of the uncontended cost.
@@ -278,7 +285,7 @@ fn bench(args: &BenchArgs) -> Result<()> {
         flops / 1e6 / best,
         med / floor_ms
     );
-    println!("  phases (min): forward {fwd:.1} ms, forward+backward {fwd_bwd:.1} ms, rest of the step (sampling, zero_grad, Adam) ≈ {:.1} ms", best - fwd_bwd);
+    println!("  phases (min): forward {fwd:.1} ms, forward+backward {fwd_bwd:.1} ms, rest of the step (sampling, zero_grad, Adam) ≈ {:.1} ms, of which Adam alone {adam_ms:.1} ms", best - fwd_bwd);
     if args.label_rows > 0 {
         let episodes = args.label_rows.div_ceil(280).max(1);
         let ds = synthetic_dataset(&SyntheticSpec { episodes, episode_len: 280, ..Default::default() });

@@ -22,11 +22,11 @@
 //!
 //! **Speed.** When all parameters share one device and dtype, [`Adam::new`] moves them into
 //! one flat buffer (`set_data`, so every handle to them, the `VarStore`'s included, sees the
-//! same storage) and keeps `m`, `v` flat too; a step is then one gradient `cat` plus eight
-//! whole-buffer ops instead of eight ops per parameter (≈ 30 tensors for the skill VAE, 10
-//! networks' worth in the online phase). The per-parameter path remains for steps where
-//! some gradient is missing. An `Adam` owns its parameters' storage: build one per
-//! parameter set.
+//! same storage) and keeps `m`, `v` flat too. On the CPU (f32) a step is one fused Rust pass
+//! per parameter over those buffers; elsewhere (CUDA) one gradient `cat` plus eight
+//! whole-buffer tensor ops instead of eight ops per parameter. The per-parameter tensor path
+//! remains for steps where some gradient is missing. An `Adam` owns its parameters'
+//! storage: build one per parameter set.
 
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -93,6 +93,8 @@ pub struct Adam {
     v_flat: Tensor,
     /// All parameters as one buffer, when they could be flattened.
     p_flat: Option<Tensor>,
+    /// Use the fused CPU pass when possible (off only in the test that compares the paths).
+    fused_cpu: bool,
     step: u64,
 }
 
@@ -144,7 +146,7 @@ impl Adam {
         let m_flat = Tensor::zeros([total], (kind, device));
         let v_flat = Tensor::zeros([total], (kind, device));
         let (m, v) = (views(&m_flat, &params), views(&v_flat, &params));
-        Self { config, names, params, m, v, m_flat, v_flat, p_flat, step: 0 }
+        Self { config, names, params, m, v, m_flat, v_flat, p_flat, fused_cpu: true, step: 0 }
     }
 
     pub fn config(&self) -> &AdamConfig {
@@ -189,6 +191,40 @@ impl Adam {
         let _ = p.addcdiv_(&(&*m * -step_size), &denom);
     }
 
+    /// The same update in one pass over contiguous f32 CPU buffers (the tensor path makes ~9
+    /// passes, which dominate on a memory-bound CPU).
+    fn update_cpu(c: &AdamConfig, p: &Tensor, m: &Tensor, v: &Tensor, g: &Tensor, step_size: f64, bias2_sqrt: f64) {
+        let n = p.numel();
+        let g = if g.is_contiguous() { g.shallow_clone() } else { g.contiguous() };
+        // SAFETY: `p`, `m`, `v` are distinct, contiguous f32 CPU tensors of `n` elements owned by
+        // this optimiser (views into its own flat buffers, checked by the caller); `g` is a
+        // contiguous f32 CPU tensor of `n` elements in another allocation and only read. Nothing
+        // else touches them during the step (`&mut self`, no autograd).
+        let (p, m, v, g) = unsafe {
+            (
+                std::slice::from_raw_parts_mut(p.data_ptr() as *mut f32, n),
+                std::slice::from_raw_parts_mut(m.data_ptr() as *mut f32, n),
+                std::slice::from_raw_parts_mut(v.data_ptr() as *mut f32, n),
+                std::slice::from_raw_parts(g.data_ptr() as *const f32, n),
+            )
+        };
+        let decay = (1.0 - c.lr * c.weight_decay) as f32;
+        let (w1, b2, w2, eps) = ((1.0 - c.beta1) as f32, c.beta2 as f32, (1.0 - c.beta2) as f32, c.eps as f32);
+        let (ss, bc) = (step_size as f32, bias2_sqrt as f32);
+        for (((p, m), v), &g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
+            // torch's op order: decay, lerp (self + w·(end − self) for w < 0.5), mul + addcmul,
+            // sqrt / bias + eps, addcdiv.
+            *m += w1 * (g - *m);
+            *v = *v * b2 + (g * w2) * g;
+            let denom = v.sqrt() / bc + eps;
+            *p = *p * decay + (*m * -ss) / denom;
+        }
+    }
+
+    fn cpu_f32(t: &Tensor) -> bool {
+        t.device() == tch::Device::Cpu && t.kind() == Kind::Float
+    }
+
     /// Applies one update with the gradients currently stored in the parameters.
     pub fn step(&mut self) {
         self.step += 1;
@@ -199,6 +235,18 @@ impl Adam {
         let step_size = c.lr / bias1;
         let grads: Vec<Tensor> = self.params.iter().map(|p| p.grad()).collect();
         tch::no_grad(|| {
+            // CPU fast path: one fused pass per parameter over the flat buffers' views.
+            if self.fused_cpu && self.p_flat.is_some() && self.params.first().is_some_and(Self::cpu_f32) {
+                for (((p, m), v), g) in self.params.iter().zip(&self.m).zip(&self.v).zip(&grads) {
+                    if g.defined() && Self::cpu_f32(g) {
+                        Self::update_cpu(&c, p, m, v, g, step_size, bias2_sqrt);
+                    } else if g.defined() {
+                        let (mut p, mut m, mut v) = (p.shallow_clone(), m.shallow_clone(), v.shallow_clone());
+                        Self::update(&c, &mut p, &mut m, &mut v, &g.to_kind(Kind::Float), step_size, bias2_sqrt);
+                    }
+                }
+                return;
+            }
             if let Some(p_flat) = self.p_flat.as_mut().filter(|_| grads.iter().all(Tensor::defined)) {
                 let flat: Vec<Tensor> = grads.iter().map(|g| g.reshape([-1])).collect();
                 let g = Tensor::cat(&flat, 0);
@@ -274,6 +322,28 @@ mod tests {
         assert!(b.m[0].equal(&a.m[0]) && b.v[0].equal(&a.v[0]));
         let e = b.load_state(&state[1..], "opt.").unwrap_err().to_string();
         assert!(e.contains("opt.m.w"), "{e}");
+    }
+
+    #[test]
+    fn fused_cpu_pass_equals_the_tensor_ops() {
+        let run = |fused: bool| {
+            tch::manual_seed(5);
+            let vs = nn::VarStore::new(Device::Cpu);
+            let w = vs.root().randn("w", &[64, 33], 0.0, 1.0);
+            let b = vs.root().randn("b", &[33], 0.0, 1.0);
+            let mut opt = Adam::new(&vs, AdamConfig { lr: 1e-2, weight_decay: 0.1, ..Default::default() });
+            opt.fused_cpu = fused;
+            let x = Tensor::randn([16, 64], (Kind::Float, Device::Cpu));
+            for _ in 0..4 {
+                opt.backward_step(&(x.matmul(&w) + &b).tanh().square().sum(Kind::Float));
+            }
+            (w.copy(), b.copy(), opt.v_flat.copy())
+        };
+        let (a, b) = (run(true), run(false));
+        for (x, y) in [(&a.0, &b.0), (&a.1, &b.1), (&a.2, &b.2)] {
+            let d = (x - y).abs().max().double_value(&[]);
+            assert!(d < 1e-6, "paths differ by {d}");
+        }
     }
 
     #[test]
