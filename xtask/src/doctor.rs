@@ -71,7 +71,7 @@ pub fn run(args: &DoctorArgs) -> Result<()> {
     });
     let assets = env_path("MOSAUD_ASSETS", l.assets.clone());
     let asset_check = paths::verify_assets(&assets);
-    let fingerprint = sha256_str(paths::ASSET_MANIFEST);
+    let fingerprint = mosaud_assets::fingerprint();
     checks.push(Check {
         name: "kitchen assets",
         ok: asset_check.is_ok(),
@@ -158,11 +158,6 @@ pub fn run(args: &DoctorArgs) -> Result<()> {
 
 fn env_path(var: &str, default: PathBuf) -> PathBuf {
     std::env::var_os(var).map(PathBuf::from).unwrap_or(default)
-}
-
-fn sha256_str(s: &str) -> String {
-    use sha2::{Digest, Sha256};
-    Sha256::digest(s.as_bytes()).iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Builds and runs `mosaud doctor --json` (the first run compiles tch: a few minutes).

@@ -8,26 +8,6 @@ pub const MUJOCO_VERSION: &str = "3.17.0";
 pub const PIP_PACKAGES: [(&str, &str); 4] =
     [("torch", TORCH_VERSION), ("mujoco", MUJOCO_VERSION), ("numpy", "2.4.6"), ("h5py", "3.16.0")];
 
-/// The wheel the kitchen assets come from, and its SHA-256 (`kitchen-env.md` §11).
-pub const ROBOTICS_WHEEL: &str = "gymnasium_robotics-1.4.2-py3-none-any.whl";
-pub const ROBOTICS_REQUIREMENT: &str = "gymnasium-robotics==1.4.2";
-pub const ROBOTICS_WHEEL_SHA256: &str = "a1743530431cb377e6b3b956d284bc96436fc68bac1648ef205054c178e7dc4b";
-pub const ASSET_PREFIX_IN_WHEEL: &str = "gymnasium_robotics/envs/assets/kitchen_franka/";
-
-/// The kitchen asset manifest, shared with mosaud-env.
-pub const ASSET_MANIFEST: &str = include_str!("../../crates/mosaud-env/kitchen_assets.sha256");
-
-pub fn manifest() -> Vec<(&'static str, &'static str)> {
-    ASSET_MANIFEST
-        .lines()
-        .filter(|l| !l.trim().is_empty())
-        .map(|l| {
-            let (hash, path) = l.split_once("  ").expect("manifest lines are `hash  path`");
-            (path, hash)
-        })
-        .collect()
-}
-
 /// Repository root (the xtask crate sits one level below it).
 pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask has a parent").to_path_buf()
@@ -97,28 +77,8 @@ impl Layout {
     }
 }
 
-/// Streams a file through SHA-256.
-pub fn sha256_file(path: &Path) -> std::io::Result<String> {
-    use sha2::{Digest, Sha256};
-    let mut f = std::fs::File::open(path)?;
-    let mut h = Sha256::new();
-    std::io::copy(&mut f, &mut h)?;
-    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
-}
-
-/// Checks the asset folder against the manifest; `Err` says which file is wrong.
+/// Checks the asset folder against the manifest (crate `mosaud-assets`); `Err` names the
+/// folder and the file that is wrong.
 pub fn verify_assets(dir: &Path) -> Result<usize, String> {
-    if !dir.is_dir() {
-        return Err(format!("{} does not exist", dir.display()));
-    }
-    let entries = manifest();
-    for (rel, want) in &entries {
-        let p = dir.join(rel);
-        match sha256_file(&p) {
-            Ok(got) if got == *want => {}
-            Ok(got) => return Err(format!("{} was altered (sha256 {got}, expected {want})", p.display())),
-            Err(e) => return Err(format!("cannot read {} ({e})", p.display())),
-        }
-    }
-    Ok(entries.len())
+    mosaud_assets::verify(dir).map_err(|e| format!("{}: {e}", dir.display()))
 }

@@ -2,38 +2,15 @@
 //!
 //! `cargo xtask setup` extracts `gymnasium_robotics/envs/assets/kitchen_franka/` from the
 //! gymnasium-robotics 1.4.2 wheel into `.deps/kitchen_franka` and checks it against
-//! [`KITCHEN_ASSET_MANIFEST`] (80 files, SHA-256 each). The same manifest is checked here, so
+//! [`KITCHEN_ASSET_MANIFEST`] (80 files, SHA-256 each; crate `mosaud-assets`). The same manifest is checked here, so
 //! an edited or partial folder is refused with the fix instead of loading a different model.
 
 use mosaud_core::EnvError;
-use sha2::{Digest, Sha256};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, OnceLock};
 
-/// `sha256  relative/path` lines for every file of the asset folder (the xtask uses it too).
-pub const KITCHEN_ASSET_MANIFEST: &str = include_str!("../kitchen_assets.sha256");
-
-/// Parsed manifest: (relative path, hex sha256).
-pub fn manifest_entries() -> Vec<(&'static str, &'static str)> {
-    KITCHEN_ASSET_MANIFEST
-        .lines()
-        .filter(|l| !l.trim().is_empty())
-        .map(|l| {
-            let (hash, path) = l.split_once("  ").expect("manifest lines are `hash  path`");
-            (path, hash)
-        })
-        .collect()
-}
-
-/// SHA-256 of the manifest itself: one fingerprint for the whole asset folder.
-pub fn asset_fingerprint() -> String {
-    hex(&Sha256::digest(KITCHEN_ASSET_MANIFEST.as_bytes()))
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
+pub use mosaud_assets::{fingerprint as asset_fingerprint, manifest_entries, KITCHEN_ASSET_MANIFEST};
 
 /// A verified kitchen asset folder.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -76,32 +53,12 @@ impl AssetDir {
 
 /// Checks every manifest file exists with the recorded hash.
 pub fn verify(root: &Path) -> Result<(), EnvError> {
-    let err = |detail: String| EnvError::Assets { path: root.to_path_buf(), detail };
-    if !root.is_dir() {
-        return Err(err("the folder does not exist".into()));
-    }
-    for (rel, want) in manifest_entries() {
-        let p = root.join(rel);
-        let bytes = std::fs::read(&p).map_err(|e| err(format!("cannot read `{rel}` ({e})")))?;
-        let got = hex(&Sha256::digest(&bytes));
-        if got != want {
-            return Err(err(format!("`{rel}` was altered (sha256 {got}, expected {want})")));
-        }
-    }
-    Ok(())
+    mosaud_assets::verify(root).map(|_| ()).map_err(|detail| EnvError::Assets { path: root.to_path_buf(), detail })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn manifest_has_all_80_files() {
-        let e = manifest_entries();
-        assert_eq!(e.len(), 80);
-        assert!(e.iter().any(|(p, _)| *p == "kitchen_assets/kitchen_env_model.xml"));
-        assert!(e.iter().all(|(_, h)| h.len() == 64));
-    }
 
     #[test]
     fn missing_and_altered_folders_are_refused_with_the_fix() {
