@@ -1,6 +1,7 @@
 //! `mosaud`: the command line of the MoSAUD toolkit.
 
 mod config;
+mod data;
 mod demo;
 mod doctor;
 mod pretrain;
@@ -22,6 +23,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Kitchen datasets: generate the scripted substitutes for kitchen-complete/-partial/-mixed,
+    /// and report on any kitchen dataset file.
+    Data(data::DataArgs),
     /// Short end-to-end demo: simulate kitchen episodes in MuJoCo, then fit a small tch
     /// network that predicts where the arm goes, and report its loss.
     Demo(demo::DemoArgs),
@@ -42,6 +46,7 @@ fn main() {
         .init();
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Data(args) => data::run(&args),
         Command::Demo(args) => demo::run(&args),
         Command::Doctor(args) => doctor::run(&args),
         Command::Pretrain(args) => pretrain::run(&args),

@@ -25,7 +25,8 @@ pub struct Episode {
     /// `[T]`: bits of [`TaskMask`], every task satisfied on the noisy observation after action t.
     pub satisfied: Vec<u8>,
     /// For each plan entry, the step (1-based count of actions) at which it was first
-    /// satisfied after its subtask began; `None` = never.
+    /// satisfied after its subtask began; `None` = never, or no longer satisfied when its
+    /// subtask's phases ended (the controller did not leave it done).
     pub completed_at: Vec<Option<usize>>,
 }
 
@@ -38,10 +39,9 @@ impl Episode {
         self.satisfied.is_empty()
     }
 
-    /// Every planned subtask was done in order and is still satisfied at the last step.
+    /// Every planned subtask was done, in plan order (`kitchen-env.md` §14.7).
     pub fn succeeded(&self) -> bool {
-        let last = self.satisfied.last().map(|&b| mask_from_bits(b)).unwrap_or_default();
-        self.completed_at.iter().all(Option::is_some) && self.plan.iter().all(|&t| last.contains(t))
+        self.completed_at.iter().all(Option::is_some)
     }
 }
 
@@ -107,6 +107,10 @@ impl ScriptedKitchen {
                     return Ok(ep);
                 }
             }
+            let now = ep.satisfied.last().map(|&b| mask_from_bits(b)).unwrap_or_default();
+            if !now.contains(task) {
+                ep.completed_at[k] = None;
+            }
             if ep.completed_at[k].is_none() {
                 return Ok(ep);
             }
@@ -128,14 +132,15 @@ impl ScriptedKitchen {
             if phase.finished(&scene, &start, steps) || ep.len() >= self.step_cap {
                 tracing::debug!(
                     target: "mosaud_scripted",
-                    "{} ended after {steps} steps: ee {:.3?} target {:.3?} kettle {:.3?} qpos[17..23] {:.3?} rot err {:.3} arm q {:.2?}",
+                    "{} ended after {steps} steps: ee {:.3?} target {:.3?} kettle {:.3?} qpos[17..23] {:.3?} rot err {:.3} arm q {:.2?} hinge handle {:.3?}",
                     phase.name,
                     scene.ee_pos.as_slice(),
                     (phase.target)(&scene, &start).as_slice(),
                     scene.kettle_pos.as_slice(),
                     &scene.qpos[17..23],
                     crate::arm::rotation_error(&phase.rotation(&scene, r0), &scene.ee_rot).norm(),
-                    &scene.qpos[..7]
+                    &scene.qpos[..7],
+                    scene.hinge_sites[1].as_slice()
                 );
                 return Ok(());
             }

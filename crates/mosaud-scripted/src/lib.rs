@@ -10,7 +10,8 @@
 //! - [`subtasks`]: a state machine per subtask;
 //! - [`episode`]: running a plan in a [`mosaud_env::KitchenEnv`] and recording it;
 //! - [`plans`]: the original demo folders' plans and counts;
-//! - [`generate`]: parallel, seed-deterministic assembly of kitchen-complete/-partial/-mixed.
+//! - [`generate`]: parallel, seed-deterministic assembly of kitchen-complete/-partial/-mixed;
+//! - [`stats`]: the dataset report of `mosaud data stats`.
 
 pub mod arm;
 pub mod episode;
@@ -18,6 +19,7 @@ pub mod generate;
 pub mod phase;
 pub mod plans;
 pub mod scene;
+pub mod stats;
 pub mod style;
 pub mod subtasks;
 

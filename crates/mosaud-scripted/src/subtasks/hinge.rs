@@ -13,11 +13,9 @@ fn frame(sc: &Scene) -> (Vector3<f64>, Vector3<f64>) {
     let mut r = sc.hinge_sites[1] - sc.right_hinge_anchor;
     r.z = 0.0;
     let r = r.normalize();
-    let mut t = sc.right_hinge_axis.cross(&r).normalize();
-    if t.y > 0.0 {
-        t = -t;
-    }
-    (r, t)
+    // q21 grows as the door opens, so the opening direction is axis × radial (no sign flip:
+    // past ~70° it points away from the robot).
+    (r, sc.right_hinge_axis.cross(&r).normalize())
 }
 
 pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
@@ -27,7 +25,9 @@ pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
     let r0 = ctx.r0;
     let pre = h0 + Vector3::new(0.0, -0.14, 0.0) + ctx.style.jitter(0.01);
     let pull_to = ctx.style.uniform(0.9, 1.0);
-    let open_to = ctx.style.uniform(1.3, 1.4);
+    // Past the threshold (1.15) with a margin, but not wide: a door at its 1.45 goal blocks
+    // the way to the slide cabinet next to it.
+    let open_to = ctx.style.uniform(1.22, 1.3);
     let follow = move |sc: &crate::scene::Scene| {
         Rotation3::from_axis_angle(&Unit::new_normalize(sc.right_hinge_axis), sc.qpos[21] - q0).into_inner() * r0
     };
@@ -36,11 +36,7 @@ pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
         Phase::to("hinge: approach", 15, |sc, _| sc.hinge_sites[1]).tol(0.015),
         Phase::to("hinge: grasp", 5, |sc, _| sc.hinge_sites[1]).gripper(CLOSED),
         Phase::to("hinge: pull", 90, move |sc, _| {
-            let radial = sc.hinge_sites[1] - sc.right_hinge_anchor;
-            let mut t = sc.right_hinge_axis.cross(&radial).normalize();
-            if t.y > 0.0 {
-                t = -t;
-            }
+            let (_, t) = frame(sc);
             let mut p = 0.5 * (sc.ee_pos + sc.hinge_sites[1]) + 0.1 * t;
             p.z = h0.z;
             p
@@ -60,21 +56,21 @@ pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
         .tol(0.03),
         Phase::to("hinge: behind the door", 15, move |sc, _| {
             let (r, t) = frame(sc);
-            sc.hinge_sites[1] + 0.12 * r - 0.07 * t
+            sc.hinge_sites[1] + 0.13 * r - 0.1 * t
         })
         .rot_with(follow)
         .gripper(CLOSED)
         .tol(0.025),
         Phase::to("hinge: onto the inside face", 10, move |sc, _| {
             let (r, t) = frame(sc);
-            sc.hinge_sites[1] - 0.06 * r - 0.05 * t
+            sc.hinge_sites[1] - 0.05 * r - 0.07 * t
         })
         .rot_with(follow)
         .gripper(CLOSED)
         .tol(0.02),
-        Phase::to("hinge: push", 40, move |sc, _| {
+        Phase::to("hinge: push", 50, move |sc, _| {
             let (r, t) = frame(sc);
-            sc.hinge_sites[1] - 0.06 * r + 0.1 * t
+            sc.hinge_sites[1] - 0.05 * r + 0.15 * t
         })
         .rot_with(follow)
         .gripper(CLOSED)

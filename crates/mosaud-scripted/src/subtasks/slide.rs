@@ -8,7 +8,7 @@ use nalgebra::Vector3;
 pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
     let s = ctx.style.speed;
     let sl = ctx.start.slide;
-    let z = 2.45 + ctx.style.uniform(-0.015, 0.015);
+    let z = 2.46 + ctx.style.uniform(-0.01, 0.01);
     // An open right hinge door stands where the usual run-up is; start closer to the handle then.
     let run_up = if ctx.start.qpos[21] > 0.3 { 0.045 } else { 0.12 };
     let behind = Vector3::new(sl.x - run_up, sl.y - 0.035, z) + ctx.style.jitter(0.008);
@@ -16,8 +16,9 @@ pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
     let open_to = ctx.style.uniform(0.3, 0.4);
     vec![
         Phase::to("slide: up to push height", 10, move |sc, _| Vector3::new(sc.ee_pos.x, sc.ee_pos.y, z)).vmax(0.9 * s).tol(0.04),
-        Phase::fixed("slide: in front", 25, in_front).vmax(0.9 * s).tol(0.03),
-        Phase::fixed("slide: left of the handle", 25, behind).vmax(0.5 * s).tol(0.02),
+        Phase::fixed("slide: in front", 25, in_front).gripper(CLOSED).vmax(0.9 * s).tol(0.03),
+        // Closed fingers make the hand narrow enough to pass an open hinge door.
+        Phase::fixed("slide: left of the handle", 25, behind).gripper(CLOSED).vmax(0.5 * s).tol(0.02),
         Phase::fixed("slide: push", 40, Vector3::new(sl.x + 0.45, sl.y - 0.015, z))
             .gripper(CLOSED)
             .vmax(0.6 * s)
