@@ -51,6 +51,9 @@ pub struct GenerateArgs {
 pub struct StatsArgs {
     /// A dataset file (D4RL layout, ours or original, or a Minari main_data.hdf5).
     path: PathBuf,
+    /// Also draw episode lengths and per-task completions into this PNG.
+    #[arg(long)]
+    plot: Option<PathBuf>,
 }
 
 pub fn run(args: &DataArgs) -> Result<()> {
@@ -128,6 +131,10 @@ fn run_stats(a: &StatsArgs) -> Result<()> {
     print!("{stats}");
     if !loaded.meta.generator.is_empty() {
         println!("generator {}  seed {:?}  layout {:?}", loaded.meta.generator, loaded.meta.seed, loaded.layout);
+    }
+    if let Some(png) = &a.plot {
+        mosaud_scripted::plot::draw(&stats, png)?;
+        println!("plot written to {}", png.display());
     }
     Ok(())
 }

@@ -11,13 +11,15 @@
 //! - [`episode`]: running a plan in a [`mosaud_env::KitchenEnv`] and recording it;
 //! - [`plans`]: the original demo folders' plans and counts;
 //! - [`generate`]: parallel, seed-deterministic assembly of kitchen-complete/-partial/-mixed;
-//! - [`stats`]: the dataset report of `mosaud data stats`.
+//! - [`stats`]: the dataset report of `mosaud data stats`;
+//! - [`plot`]: its PNG (no system fonts needed).
 
 pub mod arm;
 pub mod episode;
 pub mod generate;
 pub mod phase;
 pub mod plans;
+pub mod plot;
 pub mod scene;
 pub mod stats;
 pub mod style;
