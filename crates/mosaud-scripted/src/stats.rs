@@ -119,3 +119,50 @@ impl fmt::Display for DatasetStats {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mosaud_data::FULL_OBS_DIM;
+
+    /// Two episodes: the first opens the microwave at row 1 then turns the light at row 2,
+    /// the second does nothing.
+    fn tiny() -> Dataset {
+        let mut obs = vec![0.0f32; 5 * FULL_OBS_DIM];
+        for r in 1..3 {
+            obs[r * FULL_OBS_DIM + 22] = -0.7;
+        }
+        obs[2 * FULL_OBS_DIM + 17] = -0.69;
+        obs[2 * FULL_OBS_DIM + 18] = -0.05;
+        let mut acts = vec![0.0f32; 5 * ACTION_DIM];
+        acts[0] = 0.5;
+        acts[ACTION_DIM] = -0.5;
+        Dataset::new("tiny", obs, acts, vec![0.0, 1.0, 2.0, 0.0, 0.0], vec![false, false, true, false, true], vec![false; 5], vec![3, 5]).unwrap()
+    }
+
+    #[test]
+    fn completions_orders_and_action_moments() {
+        let s = DatasetStats::of(&tiny());
+        assert_eq!(s.lengths, vec![3, 2]);
+        assert_eq!(s.task_episodes[KitchenTask::Microwave.index()], 1);
+        assert_eq!(s.task_episodes[KitchenTask::LightSwitch.index()], 1);
+        assert_eq!(s.task_episodes[KitchenTask::Kettle.index()], 0);
+        assert_eq!(s.orders.get(&vec![KitchenTask::Microwave, KitchenTask::LightSwitch]), Some(&1));
+        assert_eq!(s.orders.get(&vec![]), Some(&1));
+        let (mean, std, lo, hi) = s.actions[0];
+        assert!((mean - 0.0).abs() < 1e-12 && (std - (0.1f64).sqrt()).abs() < 1e-6 && lo == -0.5 && hi == 0.5);
+        assert_eq!((s.reward_min, s.reward_max, s.terminals), (0.0, 2.0, 2));
+        let text = s.to_string();
+        assert!(text.contains("episodes 2") && text.contains("microwave → light switch"), "{text}");
+    }
+
+    #[test]
+    fn plot_renders_a_png_without_system_fonts() {
+        let dir = tempfile::tempdir().unwrap();
+        let png = dir.path().join("p.png");
+        crate::plot::draw(&DatasetStats::of(&tiny()), &png).unwrap();
+        let bytes = std::fs::read(&png).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        assert!(bytes.len() > 2000);
+    }
+}
