@@ -87,6 +87,6 @@ mod tests {
         let segs = vec![0..6, 6..8, 8..13];
         assert_eq!(chunk_starts(&segs, 4, false), vec![0, 1, 2, 8, 9]);
         assert_eq!(chunk_starts(&segs, 4, true), vec![0, 1, 8]);
-        assert!(chunk_starts(&[0..3], 4, false).is_empty());
+        assert!(chunk_starts(std::slice::from_ref(&(0..3)), 4, false).is_empty());
     }
 }

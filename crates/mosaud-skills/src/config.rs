@@ -286,10 +286,10 @@ impl SkillsConfig {
         if self.log_std_min >= self.log_std_max {
             return Err(invalid("skills.log_std_min", format!("must be below log_std_max ({})", self.log_std_max)));
         }
-        if !(self.kl_coef >= 0.0) {
+        if !self.kl_coef.is_finite() || self.kl_coef < 0.0 {
             return Err(invalid("skills.kl_coef", "must be ≥ 0"));
         }
-        if !(self.head_init_scale > 0.0) {
+        if !self.head_init_scale.is_finite() || self.head_init_scale <= 0.0 {
             return Err(invalid("skills.head_init_scale", "must be > 0"));
         }
         if !(0.0..=1.0).contains(&self.labels.discount) {
@@ -332,7 +332,7 @@ impl PretrainConfig {
         if !(0.0..1.0).contains(&self.val_fraction) {
             return Err(invalid("pretrain.val_fraction", "must lie in [0, 1)"));
         }
-        if !(self.adam.lr > 0.0) {
+        if !self.adam.lr.is_finite() || self.adam.lr <= 0.0 {
             return Err(invalid("pretrain.adam.lr", "must be > 0"));
         }
         crate::device::parse_device(&self.device).map_err(|m| invalid("pretrain.device", m))?;

@@ -1,5 +1,6 @@
 //! The posterior q(z | s_{0:H-1}, a_{0:H-1}).
 
+use crate::config::SkillsConfig;
 use crate::gru::BiGru;
 use mosaud_nn::{Init, Mlp, MlpConfig};
 use tch::nn::{self, Module, ModuleT};
@@ -19,8 +20,11 @@ pub struct Encoder {
 }
 
 impl Encoder {
-    pub fn new(path: &nn::Path, obs_dim: i64, action_dim: i64, horizon: i64, obs_hidden: &[i64], gru_hidden: i64, gru_layers: usize, skill_dim: i64) -> Self {
-        let (last, inner) = obs_hidden.split_last().expect("encoder needs at least one observation layer");
+    /// Builds the encoder of `c` (validated) under `path`.
+    pub fn new(path: &nn::Path, c: &SkillsConfig) -> Self {
+        let (obs_dim, action_dim, horizon, skill_dim) = (c.obs_dim as i64, c.action_dim as i64, c.horizon as i64, c.skill_dim as i64);
+        let (gru_hidden, gru_layers) = (c.gru_hidden, c.gru_layers);
+        let (last, inner) = c.encoder_obs_hidden.split_last().expect("encoder needs at least one observation layer");
         let cfg = MlpConfig { activate_output: true, ..MlpConfig::relu(inner) };
         let obs_mlp = Mlp::new(&(path / "obs_mlp"), obs_dim, *last, &cfg, Init::XAVIER_UNIFORM, Init::XAVIER_UNIFORM);
         let gru = BiGru::new(&(path / "gru"), last + action_dim, gru_hidden, gru_layers);

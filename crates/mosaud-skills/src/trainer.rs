@@ -253,7 +253,7 @@ impl Pretrainer {
 
     /// One Adam step on a fresh batch; returns `(loss, nll, kl)`.
     pub fn train_step(&mut self) -> (f64, f64, f64) {
-        if self.step % self.cfg.checkpoint_every == 0 {
+        if self.step.is_multiple_of(self.cfg.checkpoint_every) {
             self.reseed();
         }
         let picks = self.sampler.distinct(self.train_starts.len(), self.cfg.batch_size).expect("checked in open()");
@@ -314,7 +314,7 @@ impl Pretrainer {
             self.window_n += 1;
             let mut row = None;
             let last = self.step == self.cfg.steps;
-            if self.step % self.cfg.log_every == 0 || last {
+            if self.step.is_multiple_of(self.cfg.log_every) || last {
                 let n = self.window_n as f64;
                 let (val_nll, val_kl) = self.validate();
                 let r = LogRow {
@@ -333,7 +333,7 @@ impl Pretrainer {
                 rows.push(r);
                 row = rows.last();
             }
-            if self.step % self.cfg.checkpoint_every == 0 || last {
+            if self.step.is_multiple_of(self.cfg.checkpoint_every) || last {
                 self.save_checkpoint()?;
             }
             on_step(self.step, row);

@@ -46,10 +46,10 @@ impl SkillVae {
     pub fn new(config: &SkillsConfig, device: Device) -> Self {
         let vs = nn::VarStore::new(device);
         let c = config;
-        let (s, a, z, h) = (c.obs_dim as i64, c.action_dim as i64, c.skill_dim as i64, c.horizon as i64);
+        let (s, a, z) = (c.obs_dim as i64, c.action_dim as i64, c.skill_dim as i64);
         let clip = (c.log_std_min, c.log_std_max);
         let root = vs.root();
-        let encoder = Encoder::new(&(&root / "encoder"), s, a, h, &c.encoder_obs_hidden, c.gru_hidden, c.gru_layers, z);
+        let encoder = Encoder::new(&(&root / "encoder"), c);
         let prior = GaussianMlp::new(&(&root / "prior"), s, &c.prior_hidden, z, c.head_init_scale, clip);
         let decoder = GaussianMlp::new(&(&root / "decoder"), s + z, &c.decoder_hidden, a, c.head_init_scale, clip);
         Self { vs, config: config.clone(), encoder, prior, decoder }
