@@ -158,11 +158,11 @@ fn replay(args: &ReplayArgs) -> Result<()> {
         let mut obs = env.set_state(&row_qpos(&ds, span.start), &[0.0; mosaud_env::layout::NV])?;
         let init = env.satisfied();
         let mut seen = TaskMask::default();
-        'skills: for k in 0..starts.len() {
+        'skills: for (k, &start) in starts.iter().enumerate() {
             let skill = skills.get(k as i64).unsqueeze(0);
             for j in 0..h {
                 let action: Vec<f32> = if args.demo_actions {
-                    ds.action(starts[k] + j).to_vec()
+                    ds.action(start + j).to_vec()
                 } else {
                     let s = Tensor::from_slice(&obs[..vae.observation_dim()]).unsqueeze(0);
                     Vec::try_from(vae.act(&s, &skill, !args.sample).squeeze_dim(0))?
