@@ -21,7 +21,8 @@
 //! outputs are re-reversed, so output t is `[fwd_t ‖ bwd_t]`.
 //!
 //! Speed: each layer does its input projection for all T steps and both directions in one
-//! matmul, then per step one batched `bmm` for both directions; the first step skips the
+//! `bmm` (on the input and its time-reversed copy), then per step one batched `bmm` for both
+//! directions; the first step skips the
 //! recurrent matmul (h = 0). Slicing uses unbind/split/chunk, whose backward passes are
 //! single stack/cat ops (measured in torch eager on this machine: 172 ms vs 231 ms for
 //! `nn.GRU`'s forward+backward at B = 256, noisy shared machine, best of 8).
@@ -98,20 +99,21 @@ impl BiGru {
     fn layer_forward(&self, l: &Layer, x: &Tensor) -> Tensor {
         let (b, t, input) = x.size3().expect("BiGru::forward: input must be [B, T, in]");
         let (hd, h3) = (self.hidden, 3 * self.hidden);
-        // [B·T, in] × [in, 6H]: both directions' input gates for every step at once.
-        let gi = x.reshape([b * t, input]).matmul(&l.w_ih.reshape([2 * h3, input]).tr()) + l.b_ih.reshape([2 * h3]);
+        // The backward direction reads time reversed: reverse its copy of the (small) input
+        // once, then one bmm gives both directions' input gates for every step, already in
+        // step order: gates[k] = [fwd at t = k, bwd at t = T−1−k].
+        let x2 = Tensor::stack(&[x.shallow_clone(), x.flip([1])], 0).reshape([2, b * t, input]);
+        let gi = x2.bmm(&l.w_ih.transpose(1, 2)) + l.b_ih.unsqueeze(1); // [2, B·T, 3H]
         // unbind/split/chunk rather than select/narrow: their backward is one stack/cat,
         // where select/narrow would materialise a zero tensor of the full input per slice.
-        let steps: Vec<Vec<Tensor>> = gi.view([b, t, 2 * h3]).unbind(1).iter().map(|s| s.split(h3, 1)).collect();
+        let steps = gi.view([2, b, t, h3]).unbind(2); // T × [2, B, 3H]
         let w_hh_t = l.w_hh.transpose(1, 2); // [2, H, 3H]
         let b_hn = l.b_hn.unsqueeze(1); // [2, 1, H]
         let t = t as usize;
         let mut h: Option<Tensor> = None;
         let (mut fwd, mut bwd) = (Vec::with_capacity(t), Vec::with_capacity(t));
         for k in 0..t {
-            // Forward direction reads step k, backward direction step T−1−k.
-            let g = Tensor::stack(&[&steps[k][0], &steps[t - 1 - k][1]], 0); // [2, B, 3H]
-            let g = g.split_with_sizes([2 * hd, hd], 2);
+            let g = steps[k].split_with_sizes([2 * hd, hd], 2);
             let (g_rz, g_n) = (&g[0], &g[1]);
             let new_h = match &h {
                 None => {

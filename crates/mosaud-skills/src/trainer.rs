@@ -273,7 +273,8 @@ impl Pretrainer {
             return (f64::NAN, f64::NAN);
         }
         let (mut nll, mut kl) = (0.0, 0.0);
-        for block in self.val_starts.chunks(4096) {
+        // No gradients here, so blocks as large as the labelling ones.
+        for block in self.val_starts.chunks(self.skills.labels.block_size) {
             let (obs, actions) = self.data.gather(block);
             let t = self.vae.eval_terms(&obs, &actions);
             let w = block.len() as f64;
