@@ -94,7 +94,7 @@ pub struct LabelConfig {
 pub enum Preset {
     /// Seconds: 30 steps of batch 32, for tests and wiring checks.
     Smoke,
-    /// About 25 minutes on 2 CPU cores: 10,000 steps of batch 256.
+    /// 10,000 steps of batch 256: ≈ 10 minutes on 2 idle CPU cores (62 ms/step), ≤ 30 loaded.
     Cpu,
     /// The reference: 1,000,000 steps of batch 256.
     Reference,
