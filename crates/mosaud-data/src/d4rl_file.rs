@@ -25,6 +25,9 @@ pub const FORMAT_TAG: &str = "mosaud-d4rl";
 /// Version of that layout; bumped on any incompatible change.
 pub const FORMAT_VERSION: i64 = 1;
 
+/// Elements per chunk of the row fields.
+const CHUNK_ELEMENTS: u64 = 1 << 14;
+
 const ROW_HINT: &str = "a D4RL-layout file needs observations, actions, rewards and terminals";
 
 /// Writes `data` atomically (temporary `.partial` file, then rename): an interrupted write
@@ -40,7 +43,9 @@ pub fn write_d4rl(path: &Path, data: &Dataset, meta: &FileMeta, options: &WriteO
     let mut b = FileBuilder::new();
     let compress = |ds: &mut hdf5_pure::DatasetBuilder, width: u64| {
         if let (Some(level), true) = (options.gzip_level, n > 0) {
-            let rows = n.min((1 << 16) / width.max(1)).max(1);
+            // ≤ 2^14 elements per chunk: hdf5-pure 0.47 encodes a chunk dimension of 2^16 or
+            // more in a way libhdf5 (h5py) refuses ("stored chunk dimension encoding length").
+            let rows = n.min(CHUNK_ELEMENTS / width.max(1)).max(1);
             if width == 1 { ds.with_chunks(&[rows]) } else { ds.with_chunks(&[rows, width]) }.with_deflate(level);
         }
     };

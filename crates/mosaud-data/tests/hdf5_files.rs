@@ -94,6 +94,28 @@ print(s(f.attrs['dataset_name']), f.attrs['seed'], s(f.attrs['format']), round(f
     assert_eq!(lines[4], format!("kitchen-test {} mosaud-d4rl {}", u64::MAX - 3, ((62.0f32 * 0.01 - 1.0) * 1e4).round() / 1e4));
 }
 
+#[test]
+fn h5py_reads_files_longer_than_one_chunk() {
+    // 70 000 rows: past 2^16, where a chunk as long as the field once made libhdf5 refuse it.
+    let n = 70_000;
+    let ends = vec![n / 2, n];
+    let term = (0..n).map(|i| ends.contains(&(i + 1))).collect();
+    let d = Dataset::new("long", vec![0.25; n * FULL_OBS_DIM], vec![0.5; n * ACTION_DIM], (0..n).map(|i| (i % 5) as f32).collect(), term, vec![false; n], ends).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("long.hdf5");
+    write_d4rl(&path, &d, &FileMeta::default(), &WriteOptions::default()).unwrap();
+    let out = h5py(
+        r#"
+import sys, h5py
+f = h5py.File(sys.argv[1], 'r')
+print(*[int(f[k][:].sum()) for k in ['observations', 'actions', 'rewards', 'terminals', 'infos', 'episode_ends']])
+"#,
+        &path,
+    );
+    assert_eq!(out.trim(), format!("{} {} 140000 2 35000 105000", n * FULL_OBS_DIM / 4, n * ACTION_DIM / 2));
+    same_rows(&d, &read_dataset(&path).unwrap().dataset);
+}
+
 const D4RL_WRITER: &str = r#"
 import sys, h5py, numpy as np
 mode = sys.argv[2]
