@@ -6,6 +6,8 @@ use tch::{Device, Kind, Tensor};
 
 #[test]
 fn mlp_fits_a_smooth_function() {
+    // A tiny network gains nothing from threads, and OpenMP spinning on a busy machine costs a lot.
+    tch::set_num_threads(1);
     mosaud_core::seed::seed_torch(0);
     let vs = nn::VarStore::new(Device::Cpu);
     let cfg = MlpConfig::relu(&[64, 64]);
