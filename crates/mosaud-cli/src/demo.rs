@@ -48,7 +48,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let (mut steps, mut completed) = (0usize, 0usize);
     let t0 = Instant::now();
     for episode in 0..args.episodes {
-        let mut obs = env.reset(derive_seed(args.seed, "env/demo") + episode as u64)?;
+        let mut obs = env.reset(derive_seed(args.seed, "env/demo").wrapping_add(episode as u64))?;
         let mut action = vec![0.0f32; act_dim];
         loop {
             for a in action.iter_mut() {
