@@ -2,7 +2,8 @@
 //! `terminals` (and optionally `timeouts`) f32 [N], `infos` i64 [N].
 //!
 //! Files written here add what D4RL leaves implicit: `episode_ends` i64 [E] (exclusive end
-//! rows), `episode_plans` strings [E], and root attributes `format`, `format_version`,
+//! rows), `episode_plans` strings [E], `episode_noise_seeds` u64 [E] (each episode's
+//! `KitchenEnv::reset` seed, for an exact replay), and root attributes `format`, `format_version`,
 //! `dataset_name`, `generator`, `seed`. A D4RL reader ignores the extras; this reader uses them.
 //!
 //! **Boundaries of real D4RL files.** They carry no explicit boundaries, so episodes end where
@@ -39,6 +40,9 @@ pub fn write_d4rl(path: &Path, data: &Dataset, meta: &FileMeta, options: &WriteO
     if !meta.episode_plans.is_empty() && meta.episode_plans.len() != episodes.len() {
         return Err(werr(format!("{} episode plans given for {} episodes", meta.episode_plans.len(), episodes.len())));
     }
+    if !meta.episode_noise_seeds.is_empty() && meta.episode_noise_seeds.len() != episodes.len() {
+        return Err(werr(format!("{} episode noise seeds given for {} episodes", meta.episode_noise_seeds.len(), episodes.len())));
+    }
     let n = data.len() as u64;
     let mut b = FileBuilder::new();
     let compress = |ds: &mut hdf5_pure::DatasetBuilder, width: u64| {
@@ -63,6 +67,10 @@ pub fn write_d4rl(path: &Path, data: &Dataset, meta: &FileMeta, options: &WriteO
     if !meta.episode_plans.is_empty() {
         let plans: Vec<&str> = meta.episode_plans.iter().map(String::as_str).collect();
         b.create_dataset("episode_plans").with_vlen_strings(&plans);
+    }
+    if !meta.episode_noise_seeds.is_empty() {
+        // Native unsigned 64-bit integers (h5py reads them as uint64): every seed exactly.
+        b.create_dataset("episode_noise_seeds").with_u64_data(&meta.episode_noise_seeds).with_shape(&[meta.episode_noise_seeds.len() as u64]);
     }
     b.set_attr("format", AttrValue::String(FORMAT_TAG.into()));
     b.set_attr("format_version", AttrValue::I64(FORMAT_VERSION));
@@ -129,12 +137,19 @@ pub(crate) fn read_flat(h5: &H5File) -> Result<(Dataset, FileLayout, FileMeta), 
             detail: format!("field `episode_plans` has {} entries for {} episodes", episode_plans.len(), episode_ends.len()),
         });
     }
+    let episode_noise_seeds = if h5.has_dataset("", "episode_noise_seeds")? { h5.vector_u64("episode_noise_seeds", "")? } else { Vec::new() };
+    if !episode_noise_seeds.is_empty() && episode_noise_seeds.len() != episode_ends.len() {
+        return Err(DataFileError::Layout {
+            path: path.clone(),
+            detail: format!("field `episode_noise_seeds` has {} entries for {} episodes", episode_noise_seeds.len(), episode_ends.len()),
+        });
+    }
     let seed = match attrs.get("seed") {
         Some(AttrValue::U64(s)) => Some(*s),
         Some(AttrValue::I64(s)) => Some(*s as u64),
         _ => None,
     };
-    let meta = FileMeta { dataset_name: text("dataset_name"), generator: text("generator"), seed, episode_plans };
+    let meta = FileMeta { dataset_name: text("dataset_name"), generator: text("generator"), seed, episode_plans, episode_noise_seeds };
     let name = path.display().to_string();
     let data = Dataset::new(name, observations, actions, rewards, terminals, timeouts, episode_ends)
         .map_err(|source| DataFileError::Invalid { path: path.clone(), source })?;

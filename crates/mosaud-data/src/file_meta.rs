@@ -23,6 +23,14 @@ pub struct FileMeta {
     /// The ordered subtask plan of every episode (e.g. `microwave,kettle,light switch,slide cabinet`);
     /// empty when the file does not record plans.
     pub episode_plans: Vec<String>,
+    /// Per episode, the seed its recording env was given through `KitchenEnv::reset(seed)`
+    /// (`mosaud_core::Env::reset`): that seed alone fixes the env's observation-noise stream,
+    /// so resetting a `KitchenEnv` configured like the generator's with it and stepping the
+    /// episode's recorded actions reproduces its recorded observations (`kitchen-env.md`
+    /// §14.7; the generator's config is `mosaud_scripted::episode::generator_env_config`).
+    /// Stored as the u64 dataset `episode_noise_seeds` [E]; empty when the file records none
+    /// (D4RL, Minari, and files written before the field existed).
+    pub episode_noise_seeds: Vec<u64>,
 }
 
 /// Knobs of the writer.

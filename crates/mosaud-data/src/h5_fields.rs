@@ -89,6 +89,32 @@ impl H5File {
         ds.read_i64().map_err(|e| self.read_err(field, e))
     }
 
+    /// A `[N]` vector of unsigned integers, read exactly: stored unsigned (any width), or
+    /// signed with no negative entry. Floats are refused (a 64-bit seed does not survive them).
+    pub fn vector_u64(&self, field: &str, hint: &'static str) -> Result<Vec<u64>, DataFileError> {
+        let ds = self.dataset(field, hint)?;
+        let shape = ds.shape().map_err(|e| self.read_err(field, e))?;
+        self.check_vector_shape(field, &shape)?;
+        let dtype = ds.dtype().map_err(|e| self.read_err(field, e))?;
+        let values = match dtype {
+            DType::U8 | DType::U16 | DType::U32 | DType::U64 => ds.read_u64().map_err(|e| self.read_err(field, e))?,
+            DType::I8 | DType::I16 | DType::I32 | DType::I64 => {
+                let v = ds.read_i64().map_err(|e| self.read_err(field, e))?;
+                if let Some(bad) = v.iter().find(|&&x| x < 0) {
+                    return Err(DataFileError::Layout { path: self.path.clone(), detail: format!("field `{field}` holds {bad}, expected unsigned integers") });
+                }
+                v.into_iter().map(|x| x as u64).collect()
+            }
+            other => {
+                return Err(DataFileError::Layout { path: self.path.clone(), detail: format!("field `{field}` is stored as {other}, expected unsigned integers") });
+            }
+        };
+        if values.len() as u64 != shape[0] {
+            return Err(self.read_err(field, format!("{} values stored for shape {shape:?}", values.len())));
+        }
+        Ok(values)
+    }
+
     /// A `[N]` string vector (fixed or variable length).
     pub fn vector_string(&self, field: &str, hint: &'static str) -> Result<Vec<String>, DataFileError> {
         let ds = self.dataset(field, hint)?;

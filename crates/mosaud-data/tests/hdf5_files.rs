@@ -37,6 +37,8 @@ fn meta() -> FileMeta {
         generator: "tests 1.0".into(),
         seed: Some(u64::MAX - 3),
         episode_plans: vec!["microwave,kettle".into(), "light switch".into(), "microwave,kettle".into()],
+        // Past i64::MAX and at the extremes: a seed must come back exactly.
+        episode_noise_seeds: vec![0, u64::MAX, (1 << 63) | 0x1234_5678_9abc_def1],
     }
 }
 
@@ -83,15 +85,71 @@ print(f['terminals'][:].tolist(), f['infos'][:].tolist(), f['episode_ends'][:].t
 print([p.decode() if isinstance(p, bytes) else p for p in f['episode_plans'][:]])
 s = lambda v: v.decode() if isinstance(v, bytes) else v
 print(s(f.attrs['dataset_name']), f.attrs['seed'], s(f.attrs['format']), round(float(f['observations'][1, 2]), 4))
+print(f['episode_noise_seeds'].dtype, [int(x) for x in f['episode_noise_seeds'][:]])
 "#,
         &path,
     );
     let lines: Vec<&str> = out.lines().collect();
-    assert_eq!(lines[0], "['actions', 'episode_ends', 'episode_plans', 'infos', 'observations', 'rewards', 'terminals']");
+    assert_eq!(lines[0], "['actions', 'episode_ends', 'episode_noise_seeds', 'episode_plans', 'infos', 'observations', 'rewards', 'terminals']");
     assert_eq!(lines[1], "(9, 60) float32 (9, 9) float32 gzip");
     assert_eq!(lines[2], "[0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 1.0] [0, 0, 0, 0, 0, 0, 1, 1, 1] [4, 6, 9]");
     assert_eq!(lines[3], "['microwave,kettle', 'light switch', 'microwave,kettle']");
     assert_eq!(lines[4], format!("kitchen-test {} mosaud-d4rl {}", u64::MAX - 3, ((62.0f32 * 0.01 - 1.0) * 1e4).round() / 1e4));
+    assert_eq!(lines[5], format!("uint64 {:?}", meta().episode_noise_seeds));
+}
+
+/// Rewrites `episode_noise_seeds` of `path` with h5py: `sys.argv[2]` is the numpy dtype,
+/// `sys.argv[3]` the comma-separated values.
+const SEED_REWRITER: &str = r#"
+import sys, h5py, numpy as np
+f = h5py.File(sys.argv[1], 'r+')
+if 'episode_noise_seeds' in f:
+    del f['episode_noise_seeds']
+f.create_dataset('episode_noise_seeds', data=np.array([int(v) for v in sys.argv[3].split(',')], dtype=sys.argv[2]))
+"#;
+
+#[test]
+fn episode_noise_seeds_round_trip_exactly_and_may_be_absent() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("seeds.hdf5");
+    write_d4rl(&path, &sample(), &meta(), &WriteOptions::default()).unwrap();
+    assert_eq!(read_dataset(&path).unwrap().meta.episode_noise_seeds, meta().episode_noise_seeds);
+
+    // Absent: nothing is written, and the reader gives an empty list (as for files written
+    // before the field existed, and for D4RL's and Minari's).
+    let none = FileMeta { episode_noise_seeds: vec![], ..meta() };
+    write_d4rl(&path, &sample(), &none, &WriteOptions::default()).unwrap();
+    let back = read_dataset(&path).unwrap();
+    assert!(back.meta.episode_noise_seeds.is_empty());
+    assert_eq!(back.meta, none);
+    let keys = h5py("import sys, h5py\nprint(sorted(h5py.File(sys.argv[1], 'r').keys()))", &path);
+    assert!(!keys.contains("episode_noise_seeds"), "{keys}");
+    assert!(read_dataset(&d4rl_file(dir.path(), "plain")).unwrap().meta.episode_noise_seeds.is_empty());
+
+    // Written by h5py: unsigned or non-negative signed integers of any width read exactly;
+    // negatives, floats and a wrong count are refused, naming the field.
+    let rewrite = |dtype: &str, values: &str| {
+        write_d4rl(&path, &sample(), &meta(), &WriteOptions::default()).unwrap();
+        let out = Command::new(python()).arg("-c").arg(SEED_REWRITER).arg(&path).arg(dtype).arg(values).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        read_dataset(&path)
+    };
+    assert_eq!(rewrite("uint64", "18446744073709551615,1,2").unwrap().meta.episode_noise_seeds, vec![u64::MAX, 1, 2]);
+    assert_eq!(rewrite("int64", "9223372036854775807,0,5").unwrap().meta.episode_noise_seeds, vec![i64::MAX as u64, 0, 5]);
+    assert_eq!(rewrite("uint32", "7,8,9").unwrap().meta.episode_noise_seeds, vec![7, 8, 9]);
+    for (dtype, values, needle) in [
+        ("int64", "1,-2,3", "`episode_noise_seeds` holds -2"),
+        ("float64", "1,2,3", "`episode_noise_seeds` is stored as f64"),
+        ("uint64", "1,2", "`episode_noise_seeds` has 2 entries for 3 episodes"),
+    ] {
+        let e = rewrite(dtype, values).unwrap_err().to_string();
+        assert!(e.contains(needle) && e.contains("seeds.hdf5"), "{dtype} {values}: {e}");
+    }
+
+    let mut bad = meta();
+    bad.episode_noise_seeds.push(4);
+    let e = write_d4rl(&dir.path().join("bad.hdf5"), &sample(), &bad, &WriteOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("4 episode noise seeds given for 3 episodes"), "{e}");
 }
 
 #[test]

@@ -1,6 +1,16 @@
 //! Running one scripted episode: a plan of subtasks executed in order in a [`KitchenEnv`],
 //! recording what a dataset stores (the 60-d noisy observation before each action, the
 //! action) plus, per row, which tasks were satisfied after the action.
+//!
+//! **Exact replay** (`kitchen-env.md` §14.7). The recording env is a [`KitchenEnv`] with
+//! [`generator_env_config`] (default observation noise and 40 substeps), reset once per
+//! episode with [`Episode::noise_seed`] and never `set_state`; the controller only reads the
+//! simulator (`KitchenEnv::data`) and the observation, and the recorded action is the f32
+//! vector actually stepped (after the diversity noise and the ±0.999 clamp). So a fresh env
+//! with that config, `reset(noise_seed)` and the recorded actions reproduces the recorded
+//! observations bit for bit (test `replay_from_the_noise_seed_reproduces_the_observations`).
+//! Only the goal block (columns 30..60) and the rewards depend on the task set, which the
+//! dataset relabels; the dynamics and the noise stream do not.
 
 use crate::arm::{ArmCommand, ArmModel, arm_action};
 use crate::phase::Phase;
@@ -17,6 +27,10 @@ use std::sync::Arc;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Episode {
     pub plan: Vec<KitchenTask>,
+    /// The seed given to `KitchenEnv::reset` for this episode ([`env_noise_seed`] of the
+    /// episode seed): it fixes the observation-noise stream, hence, with the actions, the
+    /// whole recorded trajectory.
+    pub noise_seed: u64,
     /// `[T, 60]`: noisy observation before action t (goal block of the env's own task set;
     /// relabelled per dataset later).
     pub observations: Vec<f32>,
@@ -60,6 +74,22 @@ pub enum EpisodeError {
     Env(#[from] EnvError),
 }
 
+/// The config of the env that records episodes: kitchen-partial's goal block, dataset reward
+/// mode (no task removal, no early termination), `step_cap + 1` steps before truncation, and
+/// the defaults for everything that shapes the trajectory (observation noise on, 40
+/// substeps). A replay env must match it in noise and substeps and must not end the episode
+/// early (e.g. no online reward mode); tasks and the time limit beyond the episode's length
+/// do not change observations 0..30.
+pub fn generator_env_config(step_cap: usize) -> KitchenConfig {
+    KitchenConfig { reward_mode: RewardMode::Dataset, max_episode_steps: step_cap + 1, ..KitchenConfig::named(TaskSetName::Partial) }
+}
+
+/// The env noise seed of an episode seed: what [`ScriptedKitchen::run`] passes to
+/// `KitchenEnv::reset`.
+pub fn env_noise_seed(episode_seed: u64) -> u64 {
+    derive_seed(episode_seed, "scripted/env-noise")
+}
+
 /// A kitchen env with the controller state that survives across episodes.
 pub struct ScriptedKitchen {
     env: KitchenEnv,
@@ -73,11 +103,7 @@ pub struct ScriptedKitchen {
 
 impl ScriptedKitchen {
     pub fn new(model: Arc<MjModel>, step_cap: usize) -> Result<Self, EnvError> {
-        let config = KitchenConfig {
-            reward_mode: RewardMode::Dataset,
-            max_episode_steps: step_cap + 1,
-            ..KitchenConfig::named(TaskSetName::Partial)
-        };
+        let config = generator_env_config(step_cap);
         let ids = SceneIds::resolve(&model)?;
         let arm = ArmModel::new(&model);
         Ok(Self { env: KitchenEnv::with_model(model, config)?, ids, arm, step_cap, physics: std::time::Duration::ZERO })
@@ -93,9 +119,10 @@ impl ScriptedKitchen {
         if let Some(&t) = plan.iter().find(|t| !subtasks::SCRIPTED.contains(t)) {
             return Err(EpisodeError::NoController(t));
         }
-        self.env.reset(derive_seed(seed, "scripted/env-noise"))?;
+        let noise_seed = env_noise_seed(seed);
+        self.env.reset(noise_seed)?;
         let mut style = Style::new(derive_seed(seed, "scripted/style"));
-        let mut ep = Episode { plan: plan.to_vec(), observations: vec![], actions: vec![], satisfied: vec![], completed_at: vec![None; plan.len()] };
+        let mut ep = Episode { plan: plan.to_vec(), noise_seed, observations: vec![], actions: vec![], satisfied: vec![], completed_at: vec![None; plan.len()] };
         let r0 = self.scene().ee_rot;
         for (k, &task) in plan.iter().enumerate() {
             let start = self.scene();
@@ -156,6 +183,7 @@ impl ScriptedKitchen {
             for x in &mut a {
                 *x = (*x + style.noise_sigma * style.normal()).clamp(-0.999, 0.999);
             }
+            // Recorded and stepped: the same f32 values (exact replay needs nothing else).
             let action: Vec<f32> = a.iter().map(|&x| x as f32).collect();
             ep.observations.extend(obs.iter().map(|&x| x as f32));
             ep.actions.extend_from_slice(&action);

@@ -7,6 +7,10 @@
 //! kitchen-partial and kitchen-mixed generated with one seed hold identical observations and
 //! actions (only goal columns and rewards differ, as in the originals); kitchen-complete's
 //! episodes are the first episodes of partial's microwave-kettle-switch-slide plan.
+//!
+//! Each kept episode's env noise seed ([`Episode::noise_seed`], the value given to
+//! `KitchenEnv::reset`) goes into [`FileMeta::episode_noise_seeds`], so the file's episodes
+//! can be replayed exactly (`kitchen-env.md` §14.7, [`crate::episode`]).
 
 use crate::episode::{Episode, ScriptedKitchen, mask_from_bits};
 use crate::plans::{COMPLETE_PLAN, DEMO_PLANS, Plan, allocate};
@@ -175,7 +179,7 @@ pub fn generate(spec: &GenerateSpec, model: Arc<MjModel>, progress: &(dyn Fn() +
 
     let targets = TaskMask::from_tasks(spec.set.tasks());
     let goal: Vec<f32> = goal_vector(targets).iter().map(|&g| g as f32).collect();
-    let (mut obs, mut act, mut rew, mut ends, mut plans_out) = (vec![], vec![], vec![], vec![], vec![]);
+    let (mut obs, mut act, mut rew, mut ends, mut plans_out, mut noise_seeds) = (vec![], vec![], vec![], vec![], vec![], vec![]);
     let mut report = GenerationReport {
         plans: vec![],
         subtasks: KitchenTask::ALL.iter().map(|&t| (t, 0, 0)).collect(),
@@ -235,6 +239,7 @@ pub fn generate(spec: &GenerateSpec, model: Arc<MjModel>, progress: &(dyn Fn() +
             total_len += ep.len();
             ends.push(rew.len());
             plans_out.push(plan.label());
+            noise_seeds.push(ep.noise_seed);
             pr.episodes += 1;
         }
         pr.mean_len = total_len as f64 / pr.episodes.max(1) as f64;
@@ -250,7 +255,13 @@ pub fn generate(spec: &GenerateSpec, model: Arc<MjModel>, progress: &(dyn Fn() +
         EndMarker::Timeout => (vec![false; n], last),
     };
     let dataset = Dataset::new(spec.set.name(), obs, act, rew, terminals, timeouts, ends)?;
-    let meta = FileMeta { dataset_name: spec.set.name().into(), generator: GENERATOR.into(), seed: Some(spec.seed), episode_plans: plans_out };
+    let meta = FileMeta {
+        dataset_name: spec.set.name().into(),
+        generator: GENERATOR.into(),
+        seed: Some(spec.seed),
+        episode_plans: plans_out,
+        episode_noise_seeds: noise_seeds,
+    };
     report.wall = started.elapsed();
     Ok((dataset, meta, report))
 }
