@@ -26,6 +26,13 @@ enum SkillsCommand {
     /// Skill-replay check: encode each H-step chunk of demo episodes to its posterior mean
     /// and run the skill decoder closed-loop in the kitchen from the demo's start state,
     /// one skill per H steps; report which of the demo's own task completions reappear.
+    ///
+    /// Start of each episode: when the dataset stores each episode's env noise seed (files
+    /// from `mosaud data generate`), the env is reset with the demo's own seed, which
+    /// recreates its start state and observation noise exactly (no `set_state`; the first
+    /// observation is checked against the demo's). Otherwise, or with --fresh-noise, the env
+    /// is reset with --seed + e and `set_state` to the demo's first recorded (noisy) qpos at
+    /// zero velocity. The output names the mode used.
     Replay(ReplayArgs),
 }
 
@@ -43,11 +50,19 @@ struct ReplayArgs {
     /// Sample decoder actions (as the reference's evaluation does) instead of taking the mean.
     #[arg(long)]
     sample: bool,
-    /// Baseline: replay the demo's recorded actions open-loop instead of the skills (checks
-    /// that the start state and the env reproduce the demo at all).
+    /// Baseline: replay the demo's recorded actions open-loop instead of the skills. With the
+    /// demos' noise seeds this reproduces every recorded observation bit for bit (checked and
+    /// reported), so every completion; with --fresh-noise it shows how far a different noise
+    /// draw and the zero-velocity start state alone make the demo drift.
     #[arg(long)]
     demo_actions: bool,
-    /// Seed of the env's observation noise (episode e uses seed + e) and of torch's sampling.
+    /// Ignore the dataset's per-episode noise seeds: reset with --seed + e (fresh observation
+    /// noise, unlike the demo's) and `set_state` to the demo's first recorded qpos at zero
+    /// velocity (the only mode for files without noise seeds, e.g. D4RL's).
+    #[arg(long)]
+    fresh_noise: bool,
+    /// Seed of torch's sampling (--sample), and with fresh noise of the env's observation
+    /// noise (episode e uses seed + e).
     #[arg(long, default_value_t = 0)]
     seed: u64,
 }
@@ -130,7 +145,10 @@ fn replay(args: &ReplayArgs) -> Result<()> {
     use tch::{Device, Tensor};
 
     let (vae, _) = load_skill_model(&args.checkpoint, Device::Cpu)?;
-    let ds = mosaud_data::read_dataset(&args.dataset).with_context(|| format!("--dataset {}", args.dataset.display()))?.dataset;
+    let file = mosaud_data::read_dataset(&args.dataset).with_context(|| format!("--dataset {}", args.dataset.display()))?;
+    let (ds, noise_seeds) = (file.dataset, file.meta.episode_noise_seeds);
+    // The demos' own noise seeds, unless asked for fresh noise or the file has none.
+    let own_noise = !args.fresh_noise && !noise_seeds.is_empty();
     let h = vae.horizon();
     let episodes: Vec<_> = ds.episodes().into_iter().take(args.episodes).collect();
     anyhow::ensure!(!episodes.is_empty(), "--dataset {}: no episodes", args.dataset.display());
@@ -147,15 +165,36 @@ fn replay(args: &ReplayArgs) -> Result<()> {
     let data = mosaud_skills::chunks::ChunkData::new(&ds, vae.observation_dim(), h, Device::Cpu);
     mosaud_core::seed::seed_torch(mosaud_core::seed::derive_seed(args.seed, "skills/replay"));
     let (mut demo_n, mut hit_n) = ([0usize; 7], [0usize; 7]);
+    // With --demo-actions: replayed observations after row 0, and those not bit-identical.
+    let (mut compared, mut mismatched) = (0usize, 0usize);
     for (e, span) in episodes.iter().enumerate() {
         let start_tasks = TaskMask::satisfied_by(&row_qpos(&ds, span.start));
         let demo = span.clone().fold(TaskMask::default(), |m, i| m.union(TaskMask::satisfied_by(&row_qpos(&ds, i)))).difference(start_tasks);
         let starts: Vec<usize> = (span.start..span.end).step_by(h).filter(|&s| s + h <= span.end).collect();
         let (o, a) = data.gather(&starts);
         let skills = vae.label(&o, &a);
-        env.reset(args.seed + e as u64)?;
-        // The recorded (noisy) qpos as the start state; demos start at rest, so qvel = 0.
-        let mut obs = env.set_state(&row_qpos(&ds, span.start), &[0.0; mosaud_env::layout::NV])?;
+        let mut obs = if own_noise {
+            // The demo's own reset: same start state, same noise stream. No `set_state`, which
+            // would draw a fresh observation (and shift the noise stream).
+            let obs = env.reset(noise_seeds[e])?;
+            let recorded = &ds.observation(span.start)[..obs.len()];
+            if let Some(i) = obs.iter().zip(recorded).position(|(a, b)| a.to_bits() != b.to_bits()) {
+                anyhow::bail!(
+                    "--dataset {}: episode {e} (rows {}..{}): resetting the env with the episode's stored noise seed {} does not give its first recorded observation (entry {i}: {} in the env, {} recorded); the file was not recorded by this env's configuration: use --fresh-noise",
+                    args.dataset.display(),
+                    span.start,
+                    span.end,
+                    noise_seeds[e],
+                    obs[i],
+                    recorded[i]
+                );
+            }
+            obs
+        } else {
+            env.reset(args.seed.wrapping_add(e as u64))?;
+            // The recorded (noisy) qpos as the start state; demos start at rest, so qvel = 0.
+            env.set_state(&row_qpos(&ds, span.start), &[0.0; mosaud_env::layout::NV])?
+        };
         let init = env.satisfied();
         let mut seen = TaskMask::default();
         'skills: for (k, &start) in starts.iter().enumerate() {
@@ -171,6 +210,12 @@ fn replay(args: &ReplayArgs) -> Result<()> {
                 seen = seen.union(step.info.satisfied);
                 let done = step.done();
                 obs = step.observation;
+                let row = start + j + 1;
+                if args.demo_actions && row < span.end {
+                    compared += 1;
+                    let recorded = &ds.observation(row)[..obs.len()];
+                    mismatched += usize::from(obs.iter().zip(recorded).any(|(a, b)| a.to_bits() != b.to_bits()));
+                }
                 if done {
                     break 'skills;
                 }
@@ -189,6 +234,15 @@ fn replay(args: &ReplayArgs) -> Result<()> {
         (false, false) => "mean decoder actions",
     };
     println!("skill replay: {} episodes of {}, {what}", episodes.len(), args.dataset.display());
+    if own_noise {
+        println!("start: the demos' own noise seeds (reset with each episode's stored seed, no set_state; first observations equal the demos')");
+    } else {
+        let why = if noise_seeds.is_empty() { "the dataset stores no noise seeds" } else { "--fresh-noise" };
+        println!("start: fresh noise ({why}): reset with seed {} + e, set_state to the demo's first recorded qpos at zero velocity", args.seed);
+    }
+    if args.demo_actions {
+        println!("observations equal to the demo's, bit for bit: {}/{compared} steps", compared - mismatched);
+    }
     println!("{:<15} {:>6} {:>11} {:>9}", "task", "demos", "reproduced", "fraction");
     for (t, task) in KitchenTask::ALL.iter().enumerate() {
         if demo_n[t] > 0 {
@@ -231,16 +285,24 @@ fn bench(args: &BenchArgs) -> Result<()> {
         ..Default::default()
     };
     let mut run = Pretrainer::open(&ds, &skills, &cfg)?;
-    for _ in 0..args.warmup {
-        run.train_step();
+    for fused in [true, false] {
+        run.set_fused_gru(fused);
+        for _ in 0..args.warmup {
+            run.train_step();
+        }
     }
-    let mut ms: Vec<f64> = (0..args.steps)
-        .map(|_| {
+    // Fused GRU (what training uses) and plain autograd (the baseline), interleaved step by
+    // step so that machine noise hits both alike.
+    let (mut ms, mut ms_autograd) = (Vec::new(), Vec::new());
+    for _ in 0..args.steps {
+        for (fused, out) in [(true, &mut ms), (false, &mut ms_autograd)] {
+            run.set_fused_gru(fused);
             let t = Instant::now();
             run.train_step();
-            t.elapsed().as_secs_f64() * 1e3
-        })
-        .collect();
+            out.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    run.set_fused_gru(true);
     // Phases on one fixed batch: forward (with the autograd graph), forward + backward.
     let data = mosaud_skills::chunks::ChunkData::new(&ds, skills.obs_dim, skills.horizon, run.vae().device());
     let starts: Vec<usize> = (0..args.batch).map(|i| (i / 200) * 280 + i % 200).collect();
@@ -260,6 +322,9 @@ fn bench(args: &BenchArgs) -> Result<()> {
         let _ = run.vae().loss(&obs, &actions);
     });
     let fwd_bwd = time_ms(&mut || {
+        let _ = run.vae().loss_backward(&obs, &actions);
+    });
+    let fwd_bwd_autograd = time_ms(&mut || {
         run.vae().loss(&obs, &actions).loss.backward();
     });
     // The optimiser alone, on a copy of the model with gradients in place.
@@ -271,6 +336,7 @@ fn bench(args: &BenchArgs) -> Result<()> {
     };
     let mean = ms.iter().sum::<f64>() / ms.len() as f64;
     let med = median(&mut ms);
+    let med_autograd = median(&mut ms_autograd);
     // On a shared machine the minimum is the best estimate of the uncontended cost.
     let best = ms[0];
     let flops = train_step_flops(&skills, args.batch);
@@ -285,7 +351,12 @@ fn bench(args: &BenchArgs) -> Result<()> {
         flops / 1e6 / best,
         med / floor_ms
     );
-    println!("  phases (min): forward {fwd:.1} ms, forward+backward {fwd_bwd:.1} ms, rest of the step (sampling, zero_grad, Adam) ≈ {:.1} ms, of which Adam alone {adam_ms:.1} ms", best - fwd_bwd);
+    println!("  phases (min): forward {fwd:.1} ms (autograd), forward+backward {fwd_bwd:.1} ms (fused GRU) vs {fwd_bwd_autograd:.1} ms (autograd), rest of the step (sampling, zero_grad, Adam) ≈ {:.1} ms, of which Adam alone {adam_ms:.1} ms", best - fwd_bwd);
+    println!(
+        "  baseline, plain autograd GRU, interleaved: min {:.1} / median {med_autograd:.1} ms/step; fused / autograd median ratio {:.3}",
+        ms_autograd[0],
+        med / med_autograd
+    );
     if args.label_rows > 0 {
         let episodes = args.label_rows.div_ceil(280).max(1);
         let ds = synthetic_dataset(&SyntheticSpec { episodes, episode_len: 280, ..Default::default() });
