@@ -6,8 +6,12 @@
 //! - [`init`]: Flax/JAX initialisers (xavier-uniform, variance scaling, lecun-normal).
 //! - [`mlp`]: a configurable MLP (hidden sizes, activation, LayerNorm with eps, dropout).
 //! - [`adam`]: Adam/AdamW with checkpointable state, golden-tested against torch.
+//! - [`gru_cell`]: fused GRU cell kernels (forward/backward of one row) over f32 slices.
+//! - [`fast_math`]: vectorisable f32 `exp`, `sigmoid`, `tanh` for those kernels.
 
 pub mod adam;
+pub mod fast_math;
+pub mod gru_cell;
 pub mod init;
 pub mod mlp;
 

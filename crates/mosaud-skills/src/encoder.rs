@@ -41,10 +41,18 @@ impl Encoder {
     /// `obs [B,H,S]`, `actions [B,H,A]` → `(mean [B,Z], log_std [B,Z])` with
     /// `log_std = 0.5 · out` (unclipped).
     pub fn forward(&self, obs: &Tensor, actions: &Tensor) -> (Tensor, Tensor) {
-        let b = obs.size()[0];
-        let feats = self.obs_mlp.forward_t(obs, false);
-        let x = Tensor::cat(&[feats, actions.shallow_clone()], 2);
-        let out = self.proj.forward(&self.gru.forward(&x).reshape([b, -1]));
+        self.head(&self.gru.forward(&self.gru_input(obs, actions)))
+    }
+
+    /// The GRU's input `[mlp(s_t) ‖ a_t]`, `[B,H,obs_hidden + A]`.
+    pub fn gru_input(&self, obs: &Tensor, actions: &Tensor) -> Tensor {
+        Tensor::cat(&[self.obs_mlp.forward_t(obs, false), actions.shallow_clone()], 2)
+    }
+
+    /// GRU output `[B,H,2·gru_hidden]` → `(mean, log_std)`.
+    pub fn head(&self, gru_out: &Tensor) -> (Tensor, Tensor) {
+        let b = gru_out.size()[0];
+        let out = self.proj.forward(&gru_out.reshape([b, -1]));
         let mut halves = out.split(self.skill_dim, 1);
         let log_std = halves.pop().expect("two halves") * 0.5;
         (halves.pop().expect("two halves"), log_std)

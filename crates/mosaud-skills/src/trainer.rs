@@ -236,6 +236,12 @@ impl Pretrainer {
         &self.vae
     }
 
+    /// Chooses the fused GRU or plain autograd for the following steps (benchmarks compare
+    /// the two; results agree to float rounding).
+    pub fn set_fused_gru(&mut self, on: bool) {
+        self.vae.set_fused_gru(on);
+    }
+
     pub fn config(&self) -> &PretrainConfig {
         &self.cfg
     }
@@ -259,8 +265,9 @@ impl Pretrainer {
         let picks = self.sampler.distinct(self.train_starts.len(), self.cfg.batch_size).expect("checked in open()");
         let starts: Vec<usize> = picks.iter().map(|&i| self.train_starts[i]).collect();
         let (obs, actions) = self.data.gather(&starts);
-        let l = self.vae.loss(&obs, &actions);
-        self.opt.backward_step(&l.loss);
+        self.opt.zero_grad();
+        let l = self.vae.loss_backward(&obs, &actions);
+        self.opt.step();
         self.step += 1;
         let terms = Tensor::stack(&[l.loss.detach(), l.nll.detach(), l.kl.detach()], 0).to_device(Device::Cpu);
         let v: Vec<f32> = Vec::try_from(terms).expect("3 floats");

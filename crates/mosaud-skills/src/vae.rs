@@ -18,6 +18,9 @@ pub struct SkillVae {
     encoder: Encoder,
     prior: GaussianMlp,
     decoder: GaussianMlp,
+    /// [`SkillVae::loss_backward`] uses the fused GRU where it can (default); off, plain
+    /// autograd (the benchmark's baseline).
+    fused_gru: bool,
 }
 
 /// Scalar loss terms of one batch (0-d tensors; `loss` carries gradients).
@@ -52,7 +55,13 @@ impl SkillVae {
         let encoder = Encoder::new(&(&root / "encoder"), c);
         let prior = GaussianMlp::new(&(&root / "prior"), s, &c.prior_hidden, z, c.head_init_scale, clip);
         let decoder = GaussianMlp::new(&(&root / "decoder"), s + z, &c.decoder_hidden, a, c.head_init_scale, clip);
-        Self { vs, config: config.clone(), encoder, prior, decoder }
+        Self { vs, config: config.clone(), encoder, prior, decoder, fused_gru: true }
+    }
+
+    /// Chooses the fused GRU (true, the default) or plain autograd in
+    /// [`SkillVae::loss_backward`]; both compute the same function and gradients.
+    pub fn set_fused_gru(&mut self, on: bool) {
+        self.fused_gru = on;
     }
 
     pub fn config(&self) -> &SkillsConfig {
@@ -95,6 +104,30 @@ impl SkillVae {
         let (mq, lq) = self.posterior(obs, actions);
         let z = &mq + lq.exp() * mq.randn_like();
         self.loss_terms(obs, actions, &z, &mq, &lq)
+    }
+
+    /// The training loss with its gradients **added** into the parameters' `.grad()` (the
+    /// caller zeroes them first), noise from torch's RNG: the same function and the same
+    /// random draws as `loss(..).loss.backward()`. On the CPU the GRU runs fused
+    /// ([`crate::gru::BiGru::forward_taped`]): autograd covers the rest of the graph, the GRU's
+    /// gradient is hand-written, and ∂L/∂(GRU input) is then pushed into the observation MLP.
+    pub fn loss_backward(&self, obs: &Tensor, actions: &Tensor) -> VaeLoss {
+        if !self.fused_gru || !crate::gru::BiGru::fused_supported(obs) {
+            let l = self.loss(obs, actions);
+            l.loss.backward();
+            return l;
+        }
+        let x = self.encoder.gru_input(obs, actions);
+        let (y, tape) = self.encoder.gru.forward_taped(&x);
+        let y = y.set_requires_grad(true);
+        let (mq, lq) = self.encoder.head(&y);
+        let z = &mq + lq.exp() * mq.randn_like();
+        let l = self.loss_terms(obs, actions, &z, &mq, &lq);
+        l.loss.backward();
+        let dx = self.encoder.gru.backward_taped(tape, &y.grad());
+        // Only the observation-MLP part of x has a history; ⟨x, dx⟩ back-propagates dx into it.
+        (&x * dx).sum(Kind::Float).backward();
+        VaeLoss { loss: l.loss.detach(), nll: l.nll.detach(), kl: l.kl.detach() }
     }
 
     /// Validation terms with z = posterior mean (no noise, no gradients).
