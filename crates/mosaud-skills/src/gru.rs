@@ -28,6 +28,7 @@
 //! `nn.GRU`'s forward+backward at B = 256, noisy shared machine, best of 8).
 
 use mosaud_nn::{gru_cell, Init};
+use std::cell::RefCell;
 use tch::{nn, Device, Kind, Tensor};
 
 /// One layer's parameters, both directions stacked on dim 0.
@@ -124,6 +125,9 @@ fn f32s_mut(t: &mut Tensor) -> &mut [f32] {
 pub struct BiGru {
     layers: Vec<Layer>,
     hidden: i64,
+    /// Work buffers of the fused path, handed back after each backward and reused by the next
+    /// step (fresh multi-megabyte buffers every step cost page faults).
+    pool: RefCell<Vec<Tensor>>,
 }
 
 /// Errors of loading torch weights; they name the tensor.
@@ -159,7 +163,7 @@ impl BiGru {
             layers.push(Layer { w_ih, w_hh, b_ih, b_hn });
             width = 2 * hidden;
         }
-        Self { layers, hidden }
+        Self { layers, hidden, pool: RefCell::new(Vec::new()) }
     }
 
     /// Hidden width per direction.
@@ -221,6 +225,25 @@ impl BiGru {
         Tensor::stack(&per_t, 1) // [B, T, 2H]
     }
 
+    /// An f32 CPU buffer of `shape` from the pool (contents arbitrary), or a new one.
+    fn take(&self, shape: &[i64]) -> Tensor {
+        let mut pool = self.pool.borrow_mut();
+        match pool.iter().position(|t| t.size() == shape) {
+            Some(i) => pool.swap_remove(i),
+            None => Tensor::empty(shape, (Kind::Float, Device::Cpu)),
+        }
+    }
+
+    /// Returns work buffers to the pool (bounded: one step's worth per layer).
+    fn give(&self, buffers: impl IntoIterator<Item = Tensor>) {
+        let mut pool = self.pool.borrow_mut();
+        for t in buffers {
+            if pool.len() < 16 * self.layers.len() {
+                pool.push(t);
+            }
+        }
+    }
+
     /// Whether [`BiGru::forward_taped`] can run on `x` (contiguous f32 on the CPU: its cell
     /// kernels read the tensors' memory directly). Elsewhere use [`BiGru::forward`] under
     /// autograd.
@@ -275,15 +298,16 @@ impl BiGru {
         // Both directions' input gates for every step in one matmul: row (b, t) holds
         // [fwd gates ‖ bwd gates] of input step t (the backward direction reads time t at
         // its step T−1−t, so nothing is flipped).
-        let gi = l.b_ih.view([-1]).addmm(&x2, &l.w_ih.view([-1, input]).tr()); // [B·T, 2·3H]
-        let opts = (Kind::Float, Device::Cpu);
-        let mut states = Tensor::empty([2, t, b, hd as i64], opts); // h after step k
-        let mut saved: [Tensor; 4] = std::array::from_fn(|_| Tensor::empty([2, t, b, hd as i64], opts)); // r, z, n, hn
+        let gi = self.take(&[b * t, 2 * h3 as i64]);
+        let gi = l.b_ih.view([-1]).addmm_out(&gi, &x2, &l.w_ih.view([-1, input]).tr()); // [B·T, 2·3H]
+        let mut states = self.take(&[2, t, b, hd as i64]); // h after step k
+        let mut saved: [Tensor; 4] = std::array::from_fn(|_| self.take(&[2, t, b, hd as i64])); // r, z, n, hn
+        let mut y = Tensor::empty([b, t, 2 * hd as i64], (Kind::Float, Device::Cpu)); // every row written below
         let w_hh_t = l.w_hh.transpose(1, 2); // [2, H, 3H]
         let b_hn = l.b_hn.contiguous();
         let (zeros_g, zeros_h) = (vec![0.0f32; h3], vec![0.0f32; hd]);
         let (gi_s, b_hn_s) = (f32s(&gi), f32s(&b_hn));
-        let st = RawRows::new(&mut states);
+        let (st, y_w) = (RawRows::new(&mut states), RawRows::new(&mut y));
         let [r, z, n, hn] = &mut saved;
         let (r, z, n, hn) = (RawRows::new(r), RawRows::new(z), RawRows::new(n), RawRows::new(hn));
         for k in 0..tu {
@@ -301,13 +325,15 @@ impl BiGru {
                     unsafe {
                         let hp_row = if k > 0 { &*st.row(off - bu * hd, hd) } else { &zeros_h[..] };
                         let sm = gru_cell::SavedMut { r: r.row(off, hd), z: z.row(off, hd), n: n.row(off, hd), hn: hn.row(off, hd) };
-                        gru_cell::forward_row(gi_row, gh_row, &b_hn_s[d * hd..(d + 1) * hd], hp_row, sm, st.row(off, hd));
+                        let h_new = st.row(off, hd);
+                        gru_cell::forward_row(gi_row, gh_row, &b_hn_s[d * hd..(d + 1) * hd], hp_row, sm, h_new);
+                        // Output t = [fwd_t ‖ bwd_t]: direction 1's state for time tt.
+                        y_w.row((bi * tu + tt) * 2 * hd + d * hd, hd).copy_from_slice(h_new);
                     }
                 }
             });
         }
-        // Output t = [fwd_t ‖ bwd_t]; the backward state for time t was computed at step T−1−t.
-        let y = Tensor::cat(&[states.get(0), states.get(1).flip([0])], 2).transpose(0, 1).contiguous(); // [B, T, 2H]
+        self.give([gi]);
         (y, LayerTape { x: x2, states, saved })
     }
 
@@ -319,11 +345,11 @@ impl BiGru {
         let t = states.size()[1];
         let (b, tu) = (bt / t, t as usize);
         let bu = b as usize;
-        let opts = (Kind::Float, Device::Cpu);
-        let mut dgi = Tensor::empty([bt, 2 * h3 as i64], opts); // every entry written below
-        let mut dgh_all = Tensor::empty([2, t, b, h3 as i64], opts); // ∂L/∂gh per step
-        let mut dh_prev = Tensor::empty([2, b, hd as i64], opts);
-        let mut dh_next = Tensor::zeros([2, b, hd as i64], opts); // ∂L/∂h arriving from step k + 1
+        // Every entry of these is written below before it is read.
+        let mut dgi = self.take(&[bt, 2 * h3 as i64]);
+        let mut dgh_all = self.take(&[2, t, b, h3 as i64]); // ∂L/∂gh per step
+        let mut dh_prev = self.take(&[2, b, hd as i64]);
+        let mut dh_next = Tensor::zeros([2, b, hd as i64], (Kind::Float, Device::Cpu)); // ∂L/∂h arriving from step k + 1
         let zeros_h = vec![0.0f32; hd];
         let (dy_s, st_s) = (f32s(dy), f32s(&states));
         let [r, z, n, hn] = &saved;
@@ -358,6 +384,8 @@ impl BiGru {
         let dw_ih = dgi.tr().mm(&x2).view([2, h3 as i64, input]);
         let db_ih = dgi.sum_dim_intlist([0i64].as_slice(), false, Kind::Float).view([2, h3 as i64]);
         let dx = dgi.mm(&l.w_ih.view([-1, input])).view([b, t, input]);
+        let [r, z, n, hn] = saved;
+        self.give([dgi, dgh_all, dh_prev, states, r, z, n, hn]);
         (dx, [dw_ih, dw_hh, db_ih, db_hn])
     }
 
