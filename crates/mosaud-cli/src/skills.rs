@@ -61,6 +61,11 @@ struct ReplayArgs {
     /// velocity (the only mode for files without noise seeds, e.g. D4RL's).
     #[arg(long)]
     fresh_noise: bool,
+    /// Pass each skill through the online agent's tanh space first: clip(tanh(posterior
+    /// mean), ±(1 − 1e-5)), decoded through atanh, so posterior means beyond ±6.1 are
+    /// clipped (what the online phase can express). Default: the raw posterior mean.
+    #[arg(long)]
+    tanh_space: bool,
     /// Seed of torch's sampling (--sample), and with fresh noise of the env's observation
     /// noise (episode e uses seed + e).
     #[arg(long, default_value_t = 0)]
@@ -140,6 +145,7 @@ fn row_qpos(ds: &mosaud_data::Dataset, row: usize) -> Vec<f64> {
 }
 
 fn replay(args: &ReplayArgs) -> Result<()> {
+    use mosaud_core::tanh_space::from_tanh;
     use mosaud_core::{Env, SkillModel};
     use mosaud_env::{KitchenConfig, KitchenEnv, KitchenTask, RewardMode, TaskMask, TaskSelection};
     use tch::{Device, Tensor};
@@ -172,7 +178,9 @@ fn replay(args: &ReplayArgs) -> Result<()> {
         let demo = span.clone().fold(TaskMask::default(), |m, i| m.union(TaskMask::satisfied_by(&row_qpos(&ds, i)))).difference(start_tasks);
         let starts: Vec<usize> = (span.start..span.end).step_by(h).filter(|&s| s + h <= span.end).collect();
         let (o, a) = data.gather(&starts);
-        let skills = vae.label(&o, &a);
+        // The encoder's posterior mean per chunk, raw or (--tanh-space) as the online agent
+        // sees it.
+        let skills = if args.tanh_space { from_tanh(&vae.label(&o, &a)) } else { tch::no_grad(|| vae.posterior(&o, &a).0) };
         let mut obs = if own_noise {
             // The demo's own reset: same start state, same noise stream. No `set_state`, which
             // would draw a fresh observation (and shift the noise stream).
@@ -204,7 +212,7 @@ fn replay(args: &ReplayArgs) -> Result<()> {
                     ds.action(start + j).to_vec()
                 } else {
                     let s = Tensor::from_slice(&obs[..vae.observation_dim()]).unsqueeze(0);
-                    Vec::try_from(vae.act(&s, &skill, !args.sample).squeeze_dim(0))?
+                    Vec::try_from(vae.act_latent(&s, &skill, !args.sample).squeeze_dim(0))?
                 };
                 let step = env.step(&action)?;
                 seen = seen.union(step.info.satisfied);
@@ -233,7 +241,12 @@ fn replay(args: &ReplayArgs) -> Result<()> {
         (false, true) => "sampled decoder actions",
         (false, false) => "mean decoder actions",
     };
-    println!("skill replay: {} episodes of {}, {what}", episodes.len(), args.dataset.display());
+    let skill_kind = match (args.demo_actions, args.tanh_space) {
+        (true, _) => "",
+        (false, true) => ", skills through tanh space (clipped at ±(1 − 1e-5))",
+        (false, false) => ", skills = raw posterior means",
+    };
+    println!("skill replay: {} episodes of {}, {what}{skill_kind}", episodes.len(), args.dataset.display());
     if own_noise {
         println!("start: the demos' own noise seeds (reset with each episode's stored seed, no set_state; first observations equal the demos')");
     } else {

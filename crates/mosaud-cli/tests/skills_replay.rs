@@ -59,6 +59,12 @@ fn replay_reproduces_the_demos_with_their_noise_seeds() {
         assert!(demos == 2 && hit <= 2, "{task}: {out}");
     }
     assert_eq!(row(&out, "all").0, 8, "{out}");
+    assert!(out.contains("skills = raw posterior means"), "{out}");
+
+    // The online agent's view of the same skills (tanh space), named in the output.
+    let (ok, out, err) = replay(&["--tanh-space", "--episodes", "1"]);
+    assert!(ok, "replay --tanh-space failed:\n{out}\n{err}");
+    assert!(out.contains("skills through tanh space") && row(&out, "all").0 == 4, "{out}");
 
     // The recorded actions from the demos' seeds: every observation and every completion.
     let (ok, out, err) = replay(&["--demo-actions"]);

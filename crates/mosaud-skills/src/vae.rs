@@ -91,6 +91,16 @@ impl SkillVae {
         self.decoder.forward(&Tensor::cat(&[s.shallow_clone(), z.shallow_clone()], -1))
     }
 
+    /// π(a | s, z) for a raw latent `z [B,Z]` (not tanh space): the mean action, or a sample
+    /// with torch's RNG, clamped to [−1, 1]; `[B,A]`, no gradients.
+    pub fn act_latent(&self, s: &Tensor, z: &Tensor, deterministic: bool) -> Tensor {
+        tch::no_grad(|| {
+            let (m, ls) = self.decode(s, z);
+            let a = if deterministic { m } else { &m + ls.exp() * m.randn_like() };
+            a.clamp(-1.0, 1.0)
+        })
+    }
+
     /// Loss of a batch with the given reparameterisation noise `eps [B,Z]`
     /// (z = μ + σ·eps, one z per chunk held over its H steps).
     pub fn loss_with_noise(&self, obs: &Tensor, actions: &Tensor, eps: &Tensor) -> VaeLoss {
@@ -207,11 +217,7 @@ impl SkillModel for SkillVae {
     }
 
     fn act(&self, s: &Tensor, skill: &Tensor, deterministic: bool) -> Tensor {
-        tch::no_grad(|| {
-            let (m, ls) = self.decode(s, &from_tanh(skill));
-            let a = if deterministic { m } else { &m + ls.exp() * m.randn_like() };
-            a.clamp(-1.0, 1.0)
-        })
+        self.act_latent(s, &from_tanh(skill), deterministic)
     }
 }
 
