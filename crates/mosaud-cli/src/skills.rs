@@ -117,6 +117,10 @@ struct BenchArgs {
     /// `cpu`, `cuda` or `cuda:N`.
     #[arg(long, default_value = "cpu")]
     device: String,
+    /// Train on this dataset file instead of synthetic kitchen-shaped data (real data can be
+    /// slower: its activations reach subnormal floats).
+    #[arg(long)]
+    dataset: Option<PathBuf>,
 }
 
 pub fn run(args: &SkillsArgs) -> Result<()> {
@@ -285,7 +289,10 @@ fn bench(args: &BenchArgs) -> Result<()> {
     skills.validate()?;
     // Enough distinct chunks for batches without replacement.
     let episodes = (args.batch * 2 / 200 + 2).max(4);
-    let ds = synthetic_dataset(&SyntheticSpec { episodes, episode_len: 280, ..Default::default() });
+    let ds = match &args.dataset {
+        Some(p) => mosaud_data::read_dataset(p).with_context(|| format!("--dataset {}", p.display()))?.dataset,
+        None => synthetic_dataset(&SyntheticSpec { episodes, episode_len: 280, ..Default::default() }),
+    };
     let out_dir = std::env::temp_dir().join(format!("mosaud-skills-bench-{}", std::process::id()));
     let cfg = PretrainConfig {
         out_dir: out_dir.clone(),

@@ -94,8 +94,9 @@ pub struct LabelConfig {
 pub enum Preset {
     /// Seconds: 30 steps of batch 32, for tests and wiring checks.
     Smoke,
-    /// 30,000 steps of batch 256: ≈ 28 minutes on 2 idle CPU cores (≈ 55 ms/step), the most
-    /// that fits the 30-minute budget (skill replay improves with every step up to there).
+    /// 25,000 steps of batch 256: ≈ 26 minutes on 2 idle CPU cores (≈ 61 ms per step sustained,
+    /// validation and checkpoints included). Skill replay on kitchen-complete plateaus from
+    /// 20,000 steps on (docs/skills.md).
     Cpu,
     /// The reference: 1,000,000 steps of batch 256.
     Reference,
@@ -308,7 +309,7 @@ impl Preset {
     pub fn apply(self, c: &mut PretrainConfig) {
         let (steps, batch, log, ckpt) = match self {
             Preset::Smoke => (30, 32, 10, 15),
-            Preset::Cpu => (30_000, 256, 250, 1_000),
+            Preset::Cpu => (25_000, 256, 250, 1_000),
             Preset::Reference => (1_000_000, 256, 1_000, 10_000),
         };
         c.steps = steps;
