@@ -260,4 +260,32 @@ mod tests {
         let e = b.load_named(&named[1..], "model.").unwrap_err().to_string();
         assert!(e.contains(&named[0].0), "{e}");
     }
+
+    #[test]
+    fn fused_loss_backward_equals_autograd() {
+        let _ = tch::set_num_threads(1);
+        tch::manual_seed(2);
+        let cfg = small();
+        let mut fused = SkillVae::new(&cfg, Device::Cpu);
+        let mut plain = SkillVae::new(&cfg, Device::Cpu);
+        let named: Vec<(String, Tensor)> = fused.named_tensors().into_iter().map(|(n, t)| (n, t.detach().copy())).collect();
+        plain.load_named(&named, "").unwrap();
+        fused.set_fused_gru(true);
+        plain.set_fused_gru(false);
+        let obs = Tensor::randn([6, 4, 30], (Kind::Float, Device::Cpu));
+        let act = Tensor::randn([6, 4, 9], (Kind::Float, Device::Cpu)).clamp(-1.0, 1.0);
+        // The same noise draw for both: reseed before each.
+        tch::manual_seed(7);
+        let lf = fused.loss_backward(&obs, &act);
+        tch::manual_seed(7);
+        let lp = plain.loss_backward(&obs, &act);
+        assert!((lf.loss.double_value(&[]) - lp.loss.double_value(&[])).abs() < 1e-5);
+        for ((name, a), (_, b)) in fused.named_tensors().iter().zip(plain.named_tensors().iter()) {
+            let (ga, gb) = (a.grad(), b.grad());
+            assert!(ga.defined() && gb.defined(), "{name}: no gradient");
+            let d = (&ga - &gb).abs().max().double_value(&[]);
+            let scale = gb.abs().max().double_value(&[]).max(1.0);
+            assert!(d < 1e-5 * scale, "{name}: fused and autograd gradients differ by {d}");
+        }
+    }
 }
