@@ -209,7 +209,7 @@ mod tests {
 
     #[test]
     fn fused_forward_and_backward_equal_autograd() {
-        let _ = tch::set_num_threads(1);
+        tch::set_num_threads(1);
         // Two identical GRUs: the fused one starts without gradients (first-use path).
         tch::manual_seed(3);
         let make = |vs: &nn::VarStore| {

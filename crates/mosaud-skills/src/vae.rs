@@ -122,8 +122,15 @@ impl SkillVae {
     /// ([`crate::gru::BiGru::forward_taped`]): autograd covers the rest of the graph, the GRU's
     /// gradient is hand-written, and ∂L/∂(GRU input) is then pushed into the observation MLP.
     pub fn loss_backward(&self, obs: &Tensor, actions: &Tensor) -> VaeLoss {
+        // The encoder draws nothing, so drawing ε first gives the same stream as `loss`.
+        let eps = Tensor::randn([obs.size()[0], self.config.skill_dim as i64], (Kind::Float, obs.device()));
+        self.loss_backward_with_noise(obs, actions, &eps)
+    }
+
+    /// [`SkillVae::loss_backward`] with the given reparameterisation noise `eps [B,Z]`.
+    pub fn loss_backward_with_noise(&self, obs: &Tensor, actions: &Tensor, eps: &Tensor) -> VaeLoss {
         if !self.fused_gru || !crate::gru::BiGru::fused_supported(obs) {
-            let l = self.loss(obs, actions);
+            let l = self.loss_with_noise(obs, actions, eps);
             l.loss.backward();
             return l;
         }
@@ -131,7 +138,7 @@ impl SkillVae {
         let (y, tape) = self.encoder.gru.forward_taped(&x);
         let y = y.set_requires_grad(true);
         let (mq, lq) = self.encoder.head(&y);
-        let z = &mq + lq.exp() * mq.randn_like();
+        let z = &mq + lq.exp() * eps;
         let l = self.loss_terms(obs, actions, &z, &mq, &lq);
         l.loss.backward();
         let dx = self.encoder.gru.backward_taped(tape, &y.grad());
@@ -263,7 +270,7 @@ mod tests {
 
     #[test]
     fn fused_loss_backward_equals_autograd() {
-        let _ = tch::set_num_threads(1);
+        tch::set_num_threads(1);
         tch::manual_seed(2);
         let cfg = small();
         let mut fused = SkillVae::new(&cfg, Device::Cpu);
@@ -274,18 +281,19 @@ mod tests {
         plain.set_fused_gru(false);
         let obs = Tensor::randn([6, 4, 30], (Kind::Float, Device::Cpu));
         let act = Tensor::randn([6, 4, 9], (Kind::Float, Device::Cpu)).clamp(-1.0, 1.0);
-        // The same noise draw for both: reseed before each.
-        tch::manual_seed(7);
-        let lf = fused.loss_backward(&obs, &act);
-        tch::manual_seed(7);
-        let lp = plain.loss_backward(&obs, &act);
+        // The same noise for both, passed in (torch's RNG is shared with the tests running
+        // beside this one).
+        let eps = Tensor::randn([6, 8], (Kind::Float, Device::Cpu));
+        let lf = fused.loss_backward_with_noise(&obs, &act, &eps);
+        let lp = plain.loss_backward_with_noise(&obs, &act, &eps);
         assert!((lf.loss.double_value(&[]) - lp.loss.double_value(&[])).abs() < 1e-5);
         for ((name, a), (_, b)) in fused.named_tensors().iter().zip(plain.named_tensors().iter()) {
             let (ga, gb) = (a.grad(), b.grad());
             assert!(ga.defined() && gb.defined(), "{name}: no gradient");
+            // Relative to the gradient's own size (the observation MLP's are ~1e-2).
             let d = (&ga - &gb).abs().max().double_value(&[]);
-            let scale = gb.abs().max().double_value(&[]).max(1.0);
-            assert!(d < 1e-5 * scale, "{name}: fused and autograd gradients differ by {d}");
+            let scale = gb.abs().max().double_value(&[]).max(1e-12);
+            assert!(d < 1e-5 * scale, "{name}: fused and autograd gradients differ by {d} (largest {scale})");
         }
     }
 }
