@@ -28,6 +28,7 @@
 //! remains for steps where some gradient is missing. An `Adam` owns its parameters'
 //! storage: build one per parameter set.
 
+use crate::tensor_memory::{f32_slice, f32_slice_mut, is_cpu_f32};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use tch::{nn, Kind, Tensor};
@@ -194,20 +195,13 @@ impl Adam {
     /// The same update in one pass over contiguous f32 CPU buffers (the tensor path makes ~9
     /// passes, which dominate on a memory-bound CPU).
     fn update_cpu(c: &AdamConfig, p: &Tensor, m: &Tensor, v: &Tensor, g: &Tensor, step_size: f64, bias2_sqrt: f64) {
-        let n = p.numel();
         let g = if g.is_contiguous() { g.shallow_clone() } else { g.contiguous() };
-        // SAFETY: `p`, `m`, `v` are distinct, contiguous f32 CPU tensors of `n` elements owned by
-        // this optimiser (views into its own flat buffers, checked by the caller); `g` is a
-        // contiguous f32 CPU tensor of `n` elements in another allocation and only read. Nothing
-        // else touches them during the step (`&mut self`, no autograd).
-        let (p, m, v, g) = unsafe {
-            (
-                std::slice::from_raw_parts_mut(p.data_ptr() as *mut f32, n),
-                std::slice::from_raw_parts_mut(m.data_ptr() as *mut f32, n),
-                std::slice::from_raw_parts_mut(v.data_ptr() as *mut f32, n),
-                std::slice::from_raw_parts(g.data_ptr() as *const f32, n),
-            )
-        };
+        // SAFETY: `p`, `m`, `v` are distinct views into this optimiser's own flat buffers;
+        // `g` lives in another allocation and is only read. Nothing else touches them during
+        // the step (`&mut self`, no autograd).
+        let (p, m, v) = unsafe { (f32_slice_mut(p), f32_slice_mut(m), f32_slice_mut(v)) };
+        let g = f32_slice(&g);
+        assert!(p.len() == g.len() && m.len() == g.len() && v.len() == g.len(), "Adam: gradient size differs from its parameter's");
         let decay = (1.0 - c.lr * c.weight_decay) as f32;
         let (w1, b2, w2, eps) = ((1.0 - c.beta1) as f32, c.beta2 as f32, (1.0 - c.beta2) as f32, c.eps as f32);
         let (ss, bc) = (step_size as f32, bias2_sqrt as f32);
@@ -221,10 +215,6 @@ impl Adam {
         }
     }
 
-    fn cpu_f32(t: &Tensor) -> bool {
-        t.device() == tch::Device::Cpu && t.kind() == Kind::Float
-    }
-
     /// Applies one update with the gradients currently stored in the parameters.
     pub fn step(&mut self) {
         self.step += 1;
@@ -236,9 +226,9 @@ impl Adam {
         let grads: Vec<Tensor> = self.params.iter().map(|p| p.grad()).collect();
         tch::no_grad(|| {
             // CPU fast path: one fused pass per parameter over the flat buffers' views.
-            if self.fused_cpu && self.p_flat.is_some() && self.params.first().is_some_and(Self::cpu_f32) {
+            if self.fused_cpu && self.p_flat.is_some() && self.params.first().is_some_and(is_cpu_f32) {
                 for (((p, m), v), g) in self.params.iter().zip(&self.m).zip(&self.v).zip(&grads) {
-                    if g.defined() && Self::cpu_f32(g) {
+                    if g.defined() && is_cpu_f32(g) {
                         Self::update_cpu(&c, p, m, v, g, step_size, bias2_sqrt);
                     } else if g.defined() {
                         let (mut p, mut m, mut v) = (p.shallow_clone(), m.shallow_clone(), v.shallow_clone());

@@ -8,12 +8,14 @@
 //! - [`adam`]: Adam/AdamW with checkpointable state, golden-tested against torch.
 //! - [`gru_cell`]: fused GRU cell kernels (forward/backward of one row) over f32 slices.
 //! - [`fast_math`]: vectorisable f32 `exp`, `sigmoid`, `tanh` for those kernels.
+//! - [`tensor_memory`]: checked raw views of a CPU tensor's memory for those fast paths.
 
 pub mod adam;
 pub mod fast_math;
 pub mod gru_cell;
 pub mod init;
 pub mod mlp;
+pub mod tensor_memory;
 
 pub use adam::{Adam, AdamConfig, AdamStateError};
 pub use init::Init;

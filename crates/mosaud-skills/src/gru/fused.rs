@@ -9,6 +9,7 @@
 
 use super::{BiGru, Layer};
 use mosaud_nn::gru_cell;
+use mosaud_nn::tensor_memory::{f32_slice, f32_slice_mut, is_cpu_f32};
 use tch::{Device, Kind, Tensor};
 
 /// What [`BiGru::forward_taped`] keeps for [`BiGru::backward_taped`].
@@ -50,8 +51,12 @@ struct RawRows {
 }
 
 impl RawRows {
+    /// `t` must be a work buffer of the fused GRU (fresh or from its pool): no other handle
+    /// reads or writes it while rows are handed out.
     fn new(t: &mut Tensor) -> Self {
-        let s = f32s_mut(t);
+        // SAFETY: the slice is dropped at once; only its pointer and length are kept, and
+        // `row`'s contract governs every later access.
+        let s = unsafe { f32_slice_mut(t) };
         Self { base: s.as_mut_ptr(), len: s.len() }
     }
 
@@ -64,22 +69,6 @@ impl RawRows {
         // SAFETY: in bounds (checked); exclusivity is the caller's contract.
         unsafe { std::slice::from_raw_parts_mut(self.base.add(off), len) }
     }
-}
-
-/// The memory of a contiguous f32 CPU tensor.
-fn f32s(t: &Tensor) -> &[f32] {
-    assert!(t.is_contiguous() && t.kind() == Kind::Float && t.device() == Device::Cpu, "fused GRU: tensor must be contiguous f32 on the CPU");
-    // SAFETY: checked contiguous f32 CPU memory of `numel` elements; the borrow of `t` keeps the
-    // handle alive, and the fused GRU code holds no other mutable view of it meanwhile.
-    unsafe { std::slice::from_raw_parts(t.data_ptr() as *const f32, t.numel()) }
-}
-
-/// Mutable memory of a contiguous f32 CPU tensor that the caller owns exclusively.
-fn f32s_mut(t: &mut Tensor) -> &mut [f32] {
-    assert!(t.is_contiguous() && t.kind() == Kind::Float && t.device() == Device::Cpu, "fused GRU: tensor must be contiguous f32 on the CPU");
-    // SAFETY: as `f32s`; the tensors passed here are work buffers of the fused GRU (fresh or from
-    // its pool), shared with no other handle while the slice lives.
-    unsafe { std::slice::from_raw_parts_mut(t.data_ptr() as *mut f32, t.numel()) }
 }
 
 impl BiGru {
@@ -106,7 +95,7 @@ impl BiGru {
     /// kernels read the tensors' memory directly). Elsewhere use [`BiGru::forward`] under
     /// autograd.
     pub fn fused_supported(x: &Tensor) -> bool {
-        x.device() == Device::Cpu && x.kind() == Kind::Float
+        is_cpu_f32(x)
     }
 
     /// The same function as [`BiGru::forward`] without autograd: matmuls in BLAS, each step's
@@ -164,14 +153,14 @@ impl BiGru {
         let w_hh_t = l.w_hh.transpose(1, 2); // [2, H, 3H]
         let b_hn = l.b_hn.contiguous();
         let (zeros_g, zeros_h) = (vec![0.0f32; h3], vec![0.0f32; hd]);
-        let (gi_s, b_hn_s) = (f32s(&gi), f32s(&b_hn));
+        let (gi_s, b_hn_s) = (f32_slice(&gi), f32_slice(&b_hn));
         let (st, y_w) = (RawRows::new(&mut states), RawRows::new(&mut y));
         let [r, z, n, hn] = &mut saved;
         let (r, z, n, hn) = (RawRows::new(r), RawRows::new(z), RawRows::new(n), RawRows::new(hn));
         for k in 0..tu {
             // h = 0 at the first step: no recurrent matmul.
             let gh = (k > 0).then(|| states.select(1, k as i64 - 1).bmm(&w_hh_t)); // [2, B, 3H]
-            let gh_s = gh.as_ref().map(f32s);
+            let gh_s = gh.as_ref().map(f32_slice);
             for bi in 0..bu {
                 for d in 0..2 {
                     let tt = if d == 0 { k } else { tu - 1 - k };
@@ -209,12 +198,12 @@ impl BiGru {
         let mut dh_prev = self.take(&[2, b, hd as i64]);
         let mut dh_next = Tensor::zeros([2, b, hd as i64], (Kind::Float, Device::Cpu)); // ∂L/∂h arriving from step k + 1
         let zeros_h = vec![0.0f32; hd];
-        let (dy_s, st_s) = (f32s(dy), f32s(&states));
+        let (dy_s, st_s) = (f32_slice(dy), f32_slice(&states));
         let [r, z, n, hn] = &saved;
-        let (r_s, z_s, n_s, hn_s) = (f32s(r), f32s(z), f32s(n), f32s(hn));
+        let (r_s, z_s, n_s, hn_s) = (f32_slice(r), f32_slice(z), f32_slice(n), f32_slice(hn));
         let (dgi_w, dgh_w, dhp_w) = (RawRows::new(&mut dgi), RawRows::new(&mut dgh_all), RawRows::new(&mut dh_prev));
         for k in (0..tu).rev() {
-            let dhn_s = f32s(&dh_next);
+            let dhn_s = f32_slice(&dh_next);
             for bi in 0..bu {
                 for d in 0..2 {
                     let tt = if d == 0 { k } else { tu - 1 - k };
