@@ -117,8 +117,7 @@ struct BenchArgs {
     /// `cpu`, `cuda` or `cuda:N`.
     #[arg(long, default_value = "cpu")]
     device: String,
-    /// Train on this dataset file instead of synthetic kitchen-shaped data (real data can be
-    /// slower: its activations reach subnormal floats).
+    /// Train on this dataset file instead of synthetic kitchen-shaped data.
     #[arg(long)]
     dataset: Option<PathBuf>,
 }
@@ -146,6 +145,12 @@ fn label(args: &LabelArgs) -> Result<()> {
 /// `qpos` of a dataset row: the first 30 observation entries (robot 9 + objects 21).
 fn row_qpos(ds: &mosaud_data::Dataset, row: usize) -> Vec<f64> {
     ds.observation(row)[..mosaud_env::layout::NQ].iter().map(|&x| f64::from(x)).collect()
+}
+
+/// The first index where two observations differ in their bits (f32 `==` would call
+/// 0.0 and −0.0 equal).
+fn first_bit_difference(a: &[f32], b: &[f32]) -> Option<usize> {
+    a.iter().zip(b).position(|(x, y)| x.to_bits() != y.to_bits())
 }
 
 fn replay(args: &ReplayArgs) -> Result<()> {
@@ -190,7 +195,7 @@ fn replay(args: &ReplayArgs) -> Result<()> {
             // would draw a fresh observation (and shift the noise stream).
             let obs = env.reset(noise_seeds[e])?;
             let recorded = &ds.observation(span.start)[..obs.len()];
-            if let Some(i) = obs.iter().zip(recorded).position(|(a, b)| a.to_bits() != b.to_bits()) {
+            if let Some(i) = first_bit_difference(&obs, recorded) {
                 anyhow::bail!(
                     "--dataset {}: episode {e} (rows {}..{}): resetting the env with the episode's stored noise seed {} does not give its first recorded observation (entry {i}: {} in the env, {} recorded); the file was not recorded by this env's configuration: use --fresh-noise",
                     args.dataset.display(),
@@ -226,7 +231,7 @@ fn replay(args: &ReplayArgs) -> Result<()> {
                 if args.demo_actions && row < span.end {
                     compared += 1;
                     let recorded = &ds.observation(row)[..obs.len()];
-                    mismatched += usize::from(obs.iter().zip(recorded).any(|(a, b)| a.to_bits() != b.to_bits()));
+                    mismatched += usize::from(first_bit_difference(&obs, recorded).is_some());
                 }
                 if done {
                     break 'skills;
@@ -325,7 +330,9 @@ fn bench(args: &BenchArgs) -> Result<()> {
     run.set_fused_gru(true);
     // Phases on one fixed batch: forward (with the autograd graph), forward + backward.
     let data = mosaud_skills::chunks::ChunkData::new(&ds, skills.obs_dim, skills.horizon, run.vae().device());
-    let starts: Vec<usize> = (0..args.batch).map(|i| (i / 200) * 280 + i % 200).collect();
+    // A fixed batch of valid chunk starts of whichever dataset is in use, spread over it.
+    let valid = mosaud_skills::chunks::chunk_starts(&mosaud_skills::chunks::segments(&ds, &skills.chunks), skills.horizon, false);
+    let starts: Vec<usize> = valid.iter().step_by((valid.len() / args.batch).max(1)).take(args.batch).copied().collect();
     let (obs, actions) = data.gather(&starts);
     let time_ms = |f: &mut dyn FnMut()| {
         let mut v: Vec<f64> = (0..args.steps.min(10))
