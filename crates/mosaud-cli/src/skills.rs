@@ -159,6 +159,7 @@ fn replay(args: &ReplayArgs) -> Result<()> {
     use mosaud_env::{KitchenConfig, KitchenEnv, KitchenTask, RewardMode, TaskMask, TaskSelection};
     use tch::{Device, Tensor};
 
+    anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1");
     let (vae, _) = load_skill_model(&args.checkpoint, Device::Cpu)?;
     let file = mosaud_data::read_dataset(&args.dataset).with_context(|| format!("--dataset {}", args.dataset.display()))?;
     let (ds, noise_seeds) = (file.dataset, file.meta.episode_noise_seeds);

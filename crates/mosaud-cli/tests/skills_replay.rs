@@ -92,4 +92,8 @@ fn replay_reproduces_the_demos_with_their_noise_seeds() {
     let (ok, out, err) = mosaud(&["skills", "replay", "--checkpoint", &checkpoint, "--dataset", &swapped, "--demo-actions"]);
     assert!(!ok, "replay with swapped seeds succeeded:\n{out}");
     assert!(err.contains("episode 0") && err.contains("swapped.hdf5") && err.contains("--fresh-noise"), "{err}");
+
+    // No episodes asked for: the flag is named.
+    let (ok, out, err) = replay(&["--episodes", "0"]);
+    assert!(!ok && err.contains("--episodes must be at least 1"), "{out}\n{err}");
 }
