@@ -316,14 +316,17 @@ mod tests {
 
     #[test]
     fn fused_cpu_pass_equals_the_tensor_ops() {
+        // One draw shared by both paths: torch's RNG is global and the tests beside this one
+        // draw from it too, so reseeding per path would race (it did, in CI).
+        let w0 = Tensor::randn([64, 33], (Kind::Float, Device::Cpu));
+        let b0 = Tensor::randn([33], (Kind::Float, Device::Cpu));
+        let x = Tensor::randn([16, 64], (Kind::Float, Device::Cpu));
         let run = |fused: bool| {
-            tch::manual_seed(5);
             let vs = nn::VarStore::new(Device::Cpu);
-            let w = vs.root().randn("w", &[64, 33], 0.0, 1.0);
-            let b = vs.root().randn("b", &[33], 0.0, 1.0);
+            let w = vs.root().var_copy("w", &w0);
+            let b = vs.root().var_copy("b", &b0);
             let mut opt = Adam::new(&vs, AdamConfig { lr: 1e-2, weight_decay: 0.1, ..Default::default() });
             opt.fused_cpu = fused;
-            let x = Tensor::randn([16, 64], (Kind::Float, Device::Cpu));
             for _ in 0..4 {
                 opt.backward_step(&(x.matmul(&w) + &b).tanh().square().sum(Kind::Float));
             }
