@@ -71,6 +71,10 @@ pub fn run(args: &PretrainArgs) -> Result<()> {
         "config {}: `pretrain.dataset` is not set; give the dataset file there or with --dataset",
         args.config.display()
     );
+    // Before any torch work, so that libtorch's worker threads start with this mode.
+    if mosaud_nn::subnormals::set_flush_to_zero(cfg.pretrain.flush_subnormals).is_none() && cfg.pretrain.flush_subnormals {
+        tracing::warn!("`pretrain.flush_subnormals`: this CPU architecture has no flush-to-zero mode here; subnormals are kept");
+    }
     if cfg.pretrain.threads > 0 {
         mosaud_core::seed::set_torch_threads(cfg.pretrain.threads);
     }

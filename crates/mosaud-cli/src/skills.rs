@@ -70,6 +70,11 @@ struct ReplayArgs {
     /// noise (episode e uses seed + e).
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Also write a CSV with one row per replayed step: episode, step, then the replay's and
+    /// the demo's qpos (30 each, `replay_qN`, `demo_qN`) after that step, to see where and in
+    /// which joint a replay drifts. Written atomically when the replay ends.
+    #[arg(long, value_name = "CSV")]
+    trace: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -86,6 +91,9 @@ struct LabelArgs {
     /// `cpu`, `cuda` or `cuda:N`.
     #[arg(long, default_value = "cpu")]
     device: String,
+    /// Keep subnormal floats (no flush-to-zero; see `pretrain.flush_subnormals`).
+    #[arg(long)]
+    keep_subnormals: bool,
 }
 
 #[derive(clap::Args)]
@@ -120,6 +128,22 @@ struct BenchArgs {
     /// Train on this dataset file instead of synthetic kitchen-shaped data.
     #[arg(long)]
     dataset: Option<PathBuf>,
+    /// Start from this checkpoint's weights and Adam moments (a `mosaud pretrain` checkpoint
+    /// folder with the same `[skills]`) instead of fresh ones: trained values hold the
+    /// subnormals that fresh weights lack, so this shows the cost `--keep-subnormals` adds.
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// Keep subnormal floats (no flush-to-zero), to time the difference against the default.
+    #[arg(long)]
+    keep_subnormals: bool,
+}
+
+/// Flush-to-zero for the network commands, set before torch starts its worker threads
+/// (they inherit it); `keep` leaves subnormals as they are.
+fn set_subnormal_mode(keep: bool) {
+    if mosaud_nn::subnormals::set_flush_to_zero(!keep).is_none() && !keep {
+        tracing::warn!("this CPU architecture has no flush-to-zero mode here; subnormals are kept");
+    }
 }
 
 pub fn run(args: &SkillsArgs) -> Result<()> {
@@ -132,6 +156,7 @@ pub fn run(args: &SkillsArgs) -> Result<()> {
 
 fn label(args: &LabelArgs) -> Result<()> {
     let device = parse_device(&args.device).map_err(|m| anyhow::anyhow!("--device: {m}"))?;
+    set_subnormal_mode(args.keep_subnormals);
     let (vae, meta) = load_skill_model(&args.checkpoint, device)?;
     let ds = mosaud_data::read_dataset(&args.dataset).with_context(|| format!("--dataset {}", args.dataset.display()))?.dataset;
     let cache = args.cache_dir.clone().unwrap_or_else(|| args.checkpoint.join("labels"));
@@ -183,6 +208,12 @@ fn replay(args: &ReplayArgs) -> Result<()> {
     let (mut demo_n, mut hit_n) = ([0usize; 7], [0usize; 7]);
     // With --demo-actions: replayed observations after row 0, and those not bit-identical.
     let (mut compared, mut mismatched) = (0usize, 0usize);
+    let nq = mosaud_env::layout::NQ;
+    let mut trace = String::new();
+    if args.trace.is_some() {
+        let cols: Vec<String> = ["replay", "demo"].iter().flat_map(|w| (0..nq).map(move |q| format!("{w}_q{q}"))).collect();
+        trace += &format!("episode,step,{}\n", cols.join(","));
+    }
     for (e, span) in episodes.iter().enumerate() {
         let start_tasks = TaskMask::satisfied_by(&row_qpos(&ds, span.start));
         let demo = span.clone().fold(TaskMask::default(), |m, i| m.union(TaskMask::satisfied_by(&row_qpos(&ds, i)))).difference(start_tasks);
@@ -229,6 +260,12 @@ fn replay(args: &ReplayArgs) -> Result<()> {
                 let done = step.done();
                 obs = step.observation;
                 let row = start + j + 1;
+                if args.trace.is_some() {
+                    // The demo's row after the same step, or its last row once it has ended.
+                    let demo_row = &ds.observation(row.min(span.end - 1))[..nq];
+                    let vals: Vec<String> = obs[..nq].iter().chain(demo_row).map(|x| x.to_string()).collect();
+                    trace += &format!("{e},{},{}\n", row - span.start, vals.join(","));
+                }
                 if args.demo_actions && row < span.end {
                     compared += 1;
                     let recorded = &ds.observation(row)[..obs.len()];
@@ -274,6 +311,10 @@ fn replay(args: &ReplayArgs) -> Result<()> {
     }
     let (d, r): (usize, usize) = (demo_n.iter().sum(), hit_n.iter().sum());
     println!("{:<15} {:>6} {:>11} {:>9.2}", "all", d, r, if d > 0 { r as f64 / d as f64 } else { f64::NAN });
+    if let Some(path) = &args.trace {
+        mosaud_core::checkpoint::atomic_write(path, trace.as_bytes()).with_context(|| format!("--trace {}", path.display()))?;
+        println!("trace: {}", path.display());
+    }
     Ok(())
 }
 
@@ -284,6 +325,7 @@ fn median(v: &mut [f64]) -> f64 {
 
 fn bench(args: &BenchArgs) -> Result<()> {
     anyhow::ensure!(args.steps > 0 && args.batch > 0, "--steps and --batch must be at least 1");
+    set_subnormal_mode(args.keep_subnormals);
     mosaud_core::seed::set_torch_threads(args.threads);
     let mut skills: SkillsConfig = match &args.config {
         Some(p) => MosaudConfig::load(p)?.skills,
@@ -311,6 +353,9 @@ fn bench(args: &BenchArgs) -> Result<()> {
         ..Default::default()
     };
     let mut run = Pretrainer::open(&ds, &skills, &cfg)?;
+    if let Some(c) = &args.checkpoint {
+        run.warm_start(c).with_context(|| format!("--checkpoint {}", c.display()))?;
+    }
     for fused in [true, false] {
         run.set_fused_gru(fused);
         for _ in 0..args.warmup {
@@ -369,7 +414,9 @@ fn bench(args: &BenchArgs) -> Result<()> {
     let best = ms[0];
     let flops = train_step_flops(&skills, args.batch);
     let floor_ms = flops / (args.peak_gflops * 1e9) * 1e3;
-    println!("pretrain step: batch {}, {} threads, device {}", args.batch, tch::get_num_threads(), args.device);
+    let weights = args.checkpoint.as_ref().map_or("fresh weights".to_string(), |c| format!("weights and Adam moments of {}", c.display()));
+    let subnormals = if args.keep_subnormals { "subnormals kept" } else { "subnormals flushed" };
+    println!("pretrain step: batch {}, {} threads, device {}, {weights}, {subnormals}", args.batch, tch::get_num_threads(), args.device);
     println!("  min {best:.1} / median {med:.1} / mean {mean:.1} ms/step over {} steps ({:.2} steps/s at the median)", args.steps, 1e3 / med);
     println!(
         "  {:.2} GFLOP/step (analytic); floor at {} GFLOP/s = {floor_ms:.1} ms; min is {:.2}× the floor ({:.0} GFLOP/s), median {:.2}×",

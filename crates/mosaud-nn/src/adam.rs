@@ -23,7 +23,7 @@
 //! **Speed.** When all parameters share one device and dtype, [`Adam::new`] moves them into
 //! one flat buffer (`set_data`, so every handle to them, the `VarStore`'s included, sees the
 //! same storage) and keeps `m`, `v` flat too. On the CPU (f32) a step is one fused Rust pass
-//! per parameter over those buffers; elsewhere (CUDA) one gradient `cat` plus eight
+//! per parameter over those buffers, large parameters split over torch's OpenMP team (`omp`); elsewhere (CUDA) one gradient `cat` plus eight
 //! whole-buffer tensor ops instead of eight ops per parameter. The per-parameter tensor path
 //! remains for steps where some gradient is missing. An `Adam` owns its parameters'
 //! storage: build one per parameter set.
@@ -32,6 +32,37 @@ use crate::tensor_memory::{f32_slice, f32_slice_mut, is_cpu_f32};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use tch::{nn, Kind, Tensor};
+
+/// Parameters at least this long are updated on torch's OpenMP team (`omp`); below it the
+/// fork/join costs more than the pass.
+const PARALLEL_MIN_LEN: usize = 1 << 15;
+
+/// Raw bases of one parameter's p, m and v buffers, shared by the threads of one update.
+struct RawBuffers {
+    p: *mut f32,
+    m: *mut f32,
+    v: *mut f32,
+}
+
+// SAFETY: only pointers; each thread takes a disjoint range through `parts`.
+unsafe impl Sync for RawBuffers {}
+
+impl RawBuffers {
+    /// # Safety
+    /// `range` must lie within all three buffers and no other live slice may overlap it.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn parts(&self, range: std::ops::Range<usize>) -> (&mut [f32], &mut [f32], &mut [f32]) {
+        let len = range.len();
+        // SAFETY: the caller's contract.
+        unsafe {
+            (
+                std::slice::from_raw_parts_mut(self.p.add(range.start), len),
+                std::slice::from_raw_parts_mut(self.m.add(range.start), len),
+                std::slice::from_raw_parts_mut(self.v.add(range.start), len),
+            )
+        }
+    }
+}
 
 /// Hyperparameters; defaults are torch's and optax's (lr = 3e-4 as every reference optimiser).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -205,13 +236,27 @@ impl Adam {
         let decay = (1.0 - c.lr * c.weight_decay) as f32;
         let (w1, b2, w2, eps) = ((1.0 - c.beta1) as f32, c.beta2 as f32, (1.0 - c.beta2) as f32, c.eps as f32);
         let (ss, bc) = (step_size as f32, bias2_sqrt as f32);
-        for (((p, m), v), &g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
-            // torch's op order: decay, lerp (self + w·(end − self) for w < 0.5), mul + addcmul,
-            // sqrt / bias + eps, addcdiv.
-            *m += w1 * (g - *m);
-            *v = *v * b2 + (g * w2) * g;
-            let denom = v.sqrt() / bc + eps;
-            *p = *p * decay + (*m * -ss) / denom;
+        let bufs = RawBuffers { p: p.as_mut_ptr(), m: m.as_mut_ptr(), v: v.as_mut_ptr() };
+        let bufs = &bufs; // the closure captures the struct (Sync), not its pointer fields
+        let update = |range: std::ops::Range<usize>| {
+            // SAFETY: the parts handed out by `parallel_chunks` (or the whole) are disjoint and in
+            // bounds of the three equal-length buffers checked above.
+            let (p, m, v) = unsafe { bufs.parts(range.clone()) };
+            for (((p, m), v), &g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(&g[range]) {
+                // torch's op order: decay, lerp (self + w·(end − self) for w < 0.5), mul +
+                // addcmul, sqrt / bias + eps, addcdiv.
+                *m += w1 * (g - *m);
+                *v = *v * b2 + (g * w2) * g;
+                let denom = v.sqrt() / bc + eps;
+                *p = *p * decay + (*m * -ss) / denom;
+            }
+        };
+        // Elementwise, so splitting over torch's OpenMP team gives the same bits; small
+        // tensors are not worth waking the team for.
+        if g.len() >= PARALLEL_MIN_LEN {
+            crate::omp::parallel_chunks(g.len(), &update);
+        } else {
+            update(0..g.len());
         }
     }
 
@@ -318,9 +363,13 @@ mod tests {
     fn fused_cpu_pass_equals_the_tensor_ops() {
         // One draw shared by both paths: torch's RNG is global and the tests beside this one
         // draw from it too, so reseeding per path would race (it did, in CI).
-        let w0 = Tensor::randn([64, 33], (Kind::Float, Device::Cpu));
-        let b0 = Tensor::randn([33], (Kind::Float, Device::Cpu));
-        let x = Tensor::randn([16, 64], (Kind::Float, Device::Cpu));
+        // w is above PARALLEL_MIN_LEN, so with two threads its update is split over torch's
+        // OpenMP team; b stays on the inline path.
+        tch::set_num_threads(2);
+        let w0 = Tensor::randn([64, 533], (Kind::Float, Device::Cpu));
+        assert!(w0.numel() >= PARALLEL_MIN_LEN);
+        let b0 = Tensor::randn([533], (Kind::Float, Device::Cpu));
+        let x = Tensor::randn([16, 64], (Kind::Float, Device::Cpu)) * 0.2;
         let run = |fused: bool| {
             let vs = nn::VarStore::new(Device::Cpu);
             let w = vs.root().var_copy("w", &w0);

@@ -9,12 +9,16 @@
 //! - [`gru_cell`]: fused GRU cell kernels (forward/backward of one row) over f32 slices.
 //! - [`fast_math`]: vectorisable f32 `exp`, `sigmoid`, `tanh` for those kernels.
 //! - [`tensor_memory`]: checked raw views of a CPU tensor's memory for those fast paths.
+//! - [`omp`]: loops on libtorch's own OpenMP threads (for the fused kernels' rows).
+//! - [`subnormals`]: flush-to-zero mode for CPU training (subnormal arithmetic is slow).
 
 pub mod adam;
 pub mod fast_math;
 pub mod gru_cell;
 pub mod init;
 pub mod mlp;
+pub mod omp;
+pub mod subnormals;
 pub mod tensor_memory;
 
 pub use adam::{Adam, AdamConfig, AdamStateError};

@@ -124,6 +124,13 @@ pub struct PretrainConfig {
     /// Torch intra-op threads; 0 keeps libtorch's default.
     #[serde(default)]
     pub threads: usize,
+    /// Flush subnormal floats to zero on the CPU (FTZ/DAZ, `torch.set_flush_denormal`).
+    /// Trained weights produce subnormals, and x86 arithmetic on them is slow: from the cpu
+    /// preset's 30,000-step checkpoint a step took 62.4 ms kept and 53.7 ms flushed, with the
+    /// same logged losses. `mosaud pretrain` sets it before torch starts its worker threads,
+    /// which inherit it (`mosaud_nn::subnormals`). Like `threads`, it may change on resume.
+    #[serde(default = "d_true")]
+    pub flush_subnormals: bool,
     /// `cpu`, `cuda` or `cuda:N`.
     #[serde(default = "d_device")]
     pub device: String,
@@ -194,6 +201,9 @@ fn d_batch() -> usize {
 fn d_seed() -> u64 {
     1
 }
+fn d_true() -> bool {
+    true
+}
 fn d_device() -> String {
     "cpu".into()
 }
@@ -247,6 +257,7 @@ impl Default for PretrainConfig {
             batch_size: d_batch(),
             seed: d_seed(),
             threads: 0,
+            flush_subnormals: true,
             device: d_device(),
             log_every: d_log_every(),
             checkpoint_every: d_ckpt_every(),

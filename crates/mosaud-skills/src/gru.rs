@@ -209,7 +209,14 @@ mod tests {
 
     #[test]
     fn fused_forward_and_backward_equal_autograd() {
-        tch::set_num_threads(1);
+        // One thread: the cell rows run inline; two: split over torch's OpenMP team.
+        for threads in [1, 2] {
+            tch::set_num_threads(threads);
+            fused_equals_autograd(threads);
+        }
+    }
+
+    fn fused_equals_autograd(threads: i32) {
         // Two identical GRUs: the fused one starts without gradients (first-use path).
         tch::manual_seed(3);
         let make = |vs: &nn::VarStore| {
@@ -245,16 +252,19 @@ mod tests {
         // Fused.
         let (y, tape) = g.forward_taped(&x);
         let max_diff = |a: &Tensor, b: &Tensor| (a - b).abs().max().double_value(&[]);
-        assert!(max_diff(&y, &y_ref) < 1e-6, "forward differs by {}", max_diff(&y, &y_ref));
+        assert!(max_diff(&y, &y_ref) < 1e-6, "{threads} threads: forward differs by {}", max_diff(&y, &y_ref));
         let dx = g.backward_taped(tape, &w);
-        assert!(max_diff(&dx, &dx_ref) < 1e-5, "dx differs by {}", max_diff(&dx, &dx_ref));
+        assert!(max_diff(&dx, &dx_ref) < 1e-5, "{threads} threads: dx differs by {}", max_diff(&dx, &dx_ref));
         for (k, (p, want)) in params.iter().zip(&ref_grads).enumerate() {
             let d = max_diff(&p.grad(), want);
-            assert!(d < 1e-5, "parameter {k} gradient differs by {d}");
+            assert!(d < 1e-5, "{threads} threads: parameter {k} gradient differs by {d}");
         }
-        // A second backward accumulates, as autograd does.
+        // A second backward accumulates into the existing gradients (in place), as autograd does.
         let (_, tape) = g.forward_taped(&x);
         let _ = g.backward_taped(tape, &w);
-        assert!(max_diff(&params[1].grad(), &(&ref_grads[1] * 2.0)) < 2e-5);
+        for (k, (p, want)) in params.iter().zip(&ref_grads).enumerate() {
+            let d = max_diff(&p.grad(), &(want * 2.0));
+            assert!(d < 2e-5, "{threads} threads: accumulated gradient {k} differs by {d}");
+        }
     }
 }

@@ -176,9 +176,9 @@ impl Pretrainer {
             return Err(mismatch("it was trained with a different `[skills]` config".into()));
         }
         // Steps and intervals may change between sessions (e.g. extend a run); the rest may not.
-        let comparable = |c: &PretrainConfig| PretrainConfig { steps: 0, log_every: 0, out_dir: PathBuf::new(), dataset: PathBuf::new(), threads: 0, ..c.clone() };
+        let comparable = |c: &PretrainConfig| PretrainConfig { steps: 0, log_every: 0, out_dir: PathBuf::new(), dataset: PathBuf::new(), threads: 0, flush_subnormals: true, ..c.clone() };
         if comparable(&meta.pretrain) != comparable(&self.cfg) {
-            return Err(mismatch("it was trained with a different `[pretrain]` config (only steps, log_every, threads, dataset path and out_dir may change)".into()));
+            return Err(mismatch("it was trained with a different `[pretrain]` config (only steps, log_every, threads, flush_subnormals, dataset path and out_dir may change)".into()));
         }
         if meta.dataset_fingerprint != self.dataset_fp {
             return Err(mismatch(format!("it was trained on other data (dataset fingerprint {} ≠ {})", &meta.dataset_fingerprint[..12], &self.dataset_fp[..12])));
@@ -223,6 +223,22 @@ impl Pretrainer {
         let io = |source| PretrainError::File { path: path.clone(), source };
         let mut f = std::fs::OpenOptions::new().append(true).open(&path).map_err(io)?;
         writeln!(f, "{},{},{},{},{},{},{:.3}", r.step, r.train_loss, r.train_nll, r.train_kl, r.val_nll, r.val_kl, r.elapsed_s).map_err(io)?;
+        Ok(())
+    }
+
+    /// Copies the weights and Adam moments of the checkpoint in `dir` into this run, keeping
+    /// its step counter, RNG streams and config: benchmarks use it to time steps on trained
+    /// values (whose subnormals cost time that fresh weights do not show). Not a resume.
+    pub fn warm_start(&mut self, dir: &Path) -> Result<(), PretrainError> {
+        let mismatch = |detail: &str| PretrainError::Mismatch { path: dir.to_path_buf(), detail: detail.into() };
+        let meta = read_meta(dir)?.ok_or_else(|| mismatch("no checkpoint.json there"))?;
+        if meta.skills != self.skills {
+            return Err(mismatch("it was trained with a different `[skills]` config"));
+        }
+        let tensors = read_tensors(dir, &meta)?;
+        let wpath = dir.join(&meta.weights_file);
+        self.vae.load_named(&tensors, "model.").map_err(|source| SkillCheckpointError::Weights { path: wpath.clone(), source })?;
+        self.opt.load_state(&tensors, "adam.").map_err(|source| PretrainError::Adam { path: wpath, source })?;
         Ok(())
     }
 

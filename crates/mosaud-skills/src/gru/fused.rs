@@ -4,11 +4,13 @@
 //! Matmuls stay in BLAS (both directions' input projections in one `addmm`, one recurrent
 //! `bmm` per step, each parameter gradient one matmul over all steps); each step's
 //! elementwise cell is one pass of [`mosaud_nn::gru_cell`]. Work buffers are pooled across
-//! steps. Splitting the cell rows over two threads was measured slower (70 vs 57 ms per VAE
-//! step): libtorch's OpenMP worker keeps spinning on the second core after each BLAS call.
+//! steps. The cell rows of a step are split over libtorch's own OpenMP team
+//! ([`mosaud_nn::omp`]); on separate std threads they were slower (70 vs 57 ms per VAE step),
+//! because libtorch's OpenMP worker keeps spinning on the second core after each BLAS call.
+//! Parameter gradients that exist already are accumulated by the matmuls themselves (β = 1).
 
 use super::{BiGru, Layer};
-use mosaud_nn::gru_cell;
+use mosaud_nn::{gru_cell, omp};
 use mosaud_nn::tensor_memory::{f32_slice, f32_slice_mut, is_cpu_f32};
 use tch::{Device, Kind, Tensor};
 
@@ -49,6 +51,11 @@ struct RawRows {
     base: *mut f32,
     len: usize,
 }
+
+// SAFETY: a RawRows is only a pointer and a length; the threads of `omp::parallel_chunks`
+// each take the rows of their own batch entries, which `row`'s contract keeps disjoint.
+unsafe impl Send for RawRows {}
+unsafe impl Sync for RawRows {}
 
 impl RawRows {
     /// `t` must be a work buffer of the fused GRU (fresh or from its pool): no other handle
@@ -121,15 +128,21 @@ impl BiGru {
     /// would) and returns `∂L/∂x [B, T, in]`.
     pub fn backward_taped(&self, tape: GruTape, dy: &Tensor) -> Tensor {
         let mut dy = dy.detach().contiguous();
-        let mut grads = Vec::with_capacity(self.layers.len());
+        let mut fresh = Vec::new();
         tch::no_grad(|| {
             for (layer, lt) in self.layers.iter().zip(tape.layers).rev() {
-                let (dx, g) = self.layer_backward_taped(layer, lt, &dy);
-                grads.push((layer, g));
+                // Gradients that exist already are accumulated in place by the matmuls
+                // themselves (β = 1): no temporaries, no extra pass.
+                let existing = [&layer.w_ih, &layer.w_hh, &layer.b_ih, &layer.b_hn].map(Tensor::grad);
+                let acc = existing.iter().all(|g| g.defined() && is_cpu_f32(g)).then_some(existing);
+                let (dx, g) = self.layer_backward_taped(layer, lt, &dy, acc);
+                if let Some(g) = g {
+                    fresh.push((layer, g));
+                }
                 dy = dx;
             }
         });
-        for (layer, g) in grads {
+        for (layer, g) in fresh {
             for (p, g) in [(&layer.w_ih, &g[0]), (&layer.w_hh, &g[1]), (&layer.b_ih, &g[2]), (&layer.b_hn, &g[3])] {
                 add_to_grad(p, g);
             }
@@ -161,31 +174,35 @@ impl BiGru {
             // h = 0 at the first step: no recurrent matmul.
             let gh = (k > 0).then(|| states.select(1, k as i64 - 1).bmm(&w_hh_t)); // [2, B, 3H]
             let gh_s = gh.as_ref().map(f32_slice);
-            for bi in 0..bu {
-                for d in 0..2 {
-                    let tt = if d == 0 { k } else { tu - 1 - k };
-                    let off = ((d * tu + k) * bu + bi) * hd; // row (d, k, bi) of [2, T, B, H]
-                    let gi_row = &gi_s[((bi * tu + tt) * 2 + d) * h3..][..h3];
-                    let gh_row = gh_s.map_or(&zeros_g[..], |g| &g[(d * bu + bi) * h3..][..h3]);
-                    // SAFETY: row `off` (and `off − B·H`, step k − 1) is touched by this `bi`
-                    // only, in this step only; the previous step's row is only read.
-                    unsafe {
-                        let hp_row = if k > 0 { &*st.row(off - bu * hd, hd) } else { &zeros_h[..] };
-                        let sm = gru_cell::SavedMut { r: r.row(off, hd), z: z.row(off, hd), n: n.row(off, hd), hn: hn.row(off, hd) };
-                        let h_new = st.row(off, hd);
-                        gru_cell::forward_row(gi_row, gh_row, &b_hn_s[d * hd..(d + 1) * hd], hp_row, sm, h_new);
-                        // Output t = [fwd_t ‖ bwd_t]: direction 1's state for time tt.
-                        y_w.row((bi * tu + tt) * 2 * hd + d * hd, hd).copy_from_slice(h_new);
+            // Batch entries are independent: split them over torch's own OpenMP team.
+            omp::parallel_chunks(bu, &|entries| {
+                for bi in entries {
+                    for d in 0..2 {
+                        let tt = if d == 0 { k } else { tu - 1 - k };
+                        let off = ((d * tu + k) * bu + bi) * hd; // row (d, k, bi) of [2, T, B, H]
+                        let gi_row = &gi_s[((bi * tu + tt) * 2 + d) * h3..][..h3];
+                        let gh_row = gh_s.map_or(&zeros_g[..], |g| &g[(d * bu + bi) * h3..][..h3]);
+                        // SAFETY: row `off` (and `off − B·H`, step k − 1) is touched by this `bi`
+                        // only, in this step only; the previous step's row is only read.
+                        unsafe {
+                            let hp_row = if k > 0 { &*st.row(off - bu * hd, hd) } else { &zeros_h[..] };
+                            let sm = gru_cell::SavedMut { r: r.row(off, hd), z: z.row(off, hd), n: n.row(off, hd), hn: hn.row(off, hd) };
+                            let h_new = st.row(off, hd);
+                            gru_cell::forward_row(gi_row, gh_row, &b_hn_s[d * hd..(d + 1) * hd], hp_row, sm, h_new);
+                            // Output t = [fwd_t ‖ bwd_t]: direction 1's state for time tt.
+                            y_w.row((bi * tu + tt) * 2 * hd + d * hd, hd).copy_from_slice(h_new);
+                        }
                     }
                 }
-            }
+            });
         }
         self.give([gi]);
         (y, LayerTape { x: x2, states, saved })
     }
 
-    /// Returns `∂L/∂x` and the gradients `[w_ih, w_hh, b_ih, b_hn]`.
-    fn layer_backward_taped(&self, l: &Layer, tape: LayerTape, dy: &Tensor) -> (Tensor, [Tensor; 4]) {
+    /// Returns `∂L/∂x`, and the gradients `[w_ih, w_hh, b_ih, b_hn]`, or with `acc` (those
+    /// parameters' existing `.grad()` tensors) adds them into `acc` and returns `None`.
+    fn layer_backward_taped(&self, l: &Layer, tape: LayerTape, dy: &Tensor, acc: Option<[Tensor; 4]>) -> (Tensor, Option<[Tensor; 4]>) {
         let LayerTape { x: x2, states, saved } = tape;
         let (hd, h3) = (self.hidden as usize, 3 * self.hidden as usize);
         let (bt, input) = x2.size2().expect("tape input is [B·T, in]");
@@ -204,21 +221,23 @@ impl BiGru {
         let (dgi_w, dgh_w, dhp_w) = (RawRows::new(&mut dgi), RawRows::new(&mut dgh_all), RawRows::new(&mut dh_prev));
         for k in (0..tu).rev() {
             let dhn_s = f32_slice(&dh_next);
-            for bi in 0..bu {
-                for d in 0..2 {
-                    let tt = if d == 0 { k } else { tu - 1 - k };
-                    let off = ((d * tu + k) * bu + bi) * hd;
-                    let sv = gru_cell::Saved { r: &r_s[off..off + hd], z: &z_s[off..off + hd], n: &n_s[off..off + hd], hn: &hn_s[off..off + hd] };
-                    let hp_row = if k > 0 { &st_s[off - bu * hd..][..hd] } else { &zeros_h[..] };
-                    let row = (d * bu + bi) * hd;
-                    // SAFETY: the rows written (dgi (bi, tt, d), dgh (d, k, bi), dh_prev (d, bi))
-                    // belong to this `bi` alone.
-                    let g = unsafe {
-                        gru_cell::Grads { dgi: dgi_w.row(((bi * tu + tt) * 2 + d) * h3, h3), dgh: dgh_w.row(((d * tu + k) * bu + bi) * h3, h3), dh_prev: dhp_w.row(row, hd) }
-                    };
-                    gru_cell::backward_row(&dhn_s[row..row + hd], &dy_s[(bi * tu + tt) * 2 * hd + d * hd..][..hd], &sv, hp_row, g);
+            omp::parallel_chunks(bu, &|entries| {
+                for bi in entries {
+                    for d in 0..2 {
+                        let tt = if d == 0 { k } else { tu - 1 - k };
+                        let off = ((d * tu + k) * bu + bi) * hd;
+                        let sv = gru_cell::Saved { r: &r_s[off..off + hd], z: &z_s[off..off + hd], n: &n_s[off..off + hd], hn: &hn_s[off..off + hd] };
+                        let hp_row = if k > 0 { &st_s[off - bu * hd..][..hd] } else { &zeros_h[..] };
+                        let row = (d * bu + bi) * hd;
+                        // SAFETY: the rows written (dgi (bi, tt, d), dgh (d, k, bi), dh_prev (d, bi))
+                        // belong to this `bi` alone.
+                        let g = unsafe {
+                            gru_cell::Grads { dgi: dgi_w.row(((bi * tu + tt) * 2 + d) * h3, h3), dgh: dgh_w.row(((d * tu + k) * bu + bi) * h3, h3), dh_prev: dhp_w.row(row, hd) }
+                        };
+                        gru_cell::backward_row(&dhn_s[row..row + hd], &dy_s[(bi * tu + tt) * 2 * hd + d * hd..][..hd], &sv, hp_row, g);
+                    }
                 }
-            }
+            });
             if k > 0 {
                 // ∂L/∂h_{k−1} = z ⊙ dh (direct) + dgh_k · W_hh
                 dh_next = dh_prev.baddbmm(&dgh_all.select(1, k as i64), &l.w_hh, 1.0, 1.0);
@@ -226,13 +245,27 @@ impl BiGru {
         }
         // Parameter gradients, each one matmul or reduction over all steps.
         let n_rec = (t - 1) * b;
-        let dw_hh = dgh_all.narrow(1, 1, t - 1).reshape([2, n_rec, h3 as i64]).transpose(1, 2).bmm(&states.narrow(1, 0, t - 1).reshape([2, n_rec, hd as i64]));
-        let db_hn = dgh_all.narrow(3, 2 * hd as i64, hd as i64).sum_dim_intlist([1i64, 2].as_slice(), false, Kind::Float);
-        let dw_ih = dgi.tr().mm(&x2).view([2, h3 as i64, input]);
-        let db_ih = dgi.sum_dim_intlist([0i64].as_slice(), false, Kind::Float).view([2, h3 as i64]);
+        let dgh_t = dgh_all.narrow(1, 1, t - 1).reshape([2, n_rec, h3 as i64]).transpose(1, 2); // [2, 3H, (T−1)·B]
+        let h_rec = states.narrow(1, 0, t - 1).reshape([2, n_rec, hd as i64]); // [2, (T−1)·B, H]
+        let dgh_n = dgh_all.narrow(3, 2 * hd as i64, hd as i64);
+        let grads = match acc {
+            Some([g_w_ih, mut g_w_hh, g_b_ih, mut g_b_hn]) => {
+                let _ = g_w_ih.view([2 * h3 as i64, input]).addmm_(&dgi.tr(), &x2);
+                let _ = g_w_hh.baddbmm_(&dgh_t, &h_rec);
+                let _ = g_b_ih.view([-1]).g_add_(&dgi.sum_dim_intlist([0i64].as_slice(), false, Kind::Float));
+                let _ = g_b_hn.g_add_(&dgh_n.sum_dim_intlist([1i64, 2].as_slice(), false, Kind::Float));
+                None
+            }
+            None => Some([
+                dgi.tr().mm(&x2).view([2, h3 as i64, input]),
+                dgh_t.bmm(&h_rec),
+                dgi.sum_dim_intlist([0i64].as_slice(), false, Kind::Float).view([2, h3 as i64]),
+                dgh_n.sum_dim_intlist([1i64, 2].as_slice(), false, Kind::Float),
+            ]),
+        };
         let dx = dgi.mm(&l.w_ih.view([-1, input])).view([b, t, input]);
         let [r, z, n, hn] = saved;
         self.give([dgi, dgh_all, dh_prev, states, r, z, n, hn]);
-        (dx, [dw_ih, dw_hh, db_ih, db_hn])
+        (dx, grads)
     }
 }
