@@ -13,7 +13,7 @@ use std::path::PathBuf;
 pub enum PresetArg {
     /// 30 steps of batch 32: seconds, to check the wiring.
     Smoke,
-    /// 25,000 steps of batch 256: ≈ 26 minutes on 2 idle CPU cores.
+    /// 25,000 steps of batch 256: ≈ 21 minutes on 2 idle CPU cores.
     Cpu,
     /// The reference: 1,000,000 steps of batch 256.
     Reference,

@@ -83,7 +83,9 @@ pub struct LabelConfig {
     /// Per-env-step discount inside the H-step reward sum.
     #[serde(default = "d_discount")]
     pub discount: f64,
-    /// Chunks encoded per forward pass.
+    /// Chunks encoded per forward pass (labelling and validation). Speed only: labels do not
+    /// depend on it (tested), and it may change on resume. The reference uses 32,768; 4,096
+    /// labels 1.6× faster here (10,752 vs 6,618 rows/s, blocks that fit the caches).
     #[serde(default = "d_block")]
     pub block_size: usize,
 }
@@ -94,9 +96,10 @@ pub struct LabelConfig {
 pub enum Preset {
     /// Seconds: 30 steps of batch 32, for tests and wiring checks.
     Smoke,
-    /// 25,000 steps of batch 256: ≈ 26 minutes on 2 idle CPU cores (≈ 61 ms per step sustained,
-    /// validation and checkpoints included). Skill replay on kitchen-complete plateaus from
-    /// 20,000 steps on (docs/skills.md).
+    /// 25,000 steps of batch 256: ≈ 21 minutes on 2 idle CPU cores (≈ 51 ms per step sustained,
+    /// validation and checkpoints included). Skill replay on kitchen-complete peaks between
+    /// 20,000 and 35,000 steps and falls after, as the model overfits its 19 demos
+    /// (docs/skills.md).
     Cpu,
     /// The reference: 1,000,000 steps of batch 256.
     Reference,
@@ -187,7 +190,7 @@ fn d_discount() -> f64 {
     0.99
 }
 fn d_block() -> usize {
-    32_768
+    4_096
 }
 fn d_out_dir() -> PathBuf {
     PathBuf::from("runs/pretrain")
@@ -281,6 +284,13 @@ fn invalid(field: &str, message: impl Into<String>) -> InvalidField {
 }
 
 impl SkillsConfig {
+    /// Whether a model trained with `other` is this model: every key but the speed-only
+    /// `labels.block_size` (resume and warm starts accept a changed block size).
+    pub fn same_model(&self, other: &SkillsConfig) -> bool {
+        let speed_only = |c: &SkillsConfig| SkillsConfig { labels: LabelConfig { block_size: 0, ..c.labels.clone() }, ..c.clone() };
+        speed_only(self) == speed_only(other)
+    }
+
     /// Checks ranges; errors name the key under `[skills]`.
     pub fn validate(&self) -> Result<(), InvalidField> {
         for (k, v) in [("obs_dim", self.obs_dim), ("action_dim", self.action_dim), ("skill_dim", self.skill_dim), ("horizon", self.horizon), ("gru_layers", self.gru_layers)] {
@@ -369,6 +379,18 @@ mod tests {
         assert!(e.contains("cross"), "{e}");
         let p: PretrainConfig = toml::from_str("[adam]\nlr = 1e-3").unwrap();
         assert_eq!((p.steps, p.batch_size, p.adam.lr, p.adam.beta2), (1_000_000, 256, 1e-3, 0.999));
+    }
+
+    #[test]
+    fn only_the_label_block_size_may_differ_for_the_same_model() {
+        let a = SkillsConfig::default();
+        let b = SkillsConfig { labels: LabelConfig { block_size: 32_768, ..a.labels.clone() }, ..a.clone() };
+        assert!(a.same_model(&b));
+        let c = SkillsConfig { labels: LabelConfig { discount: 0.9, ..a.labels.clone() }, ..a.clone() };
+        assert!(!a.same_model(&c));
+        assert!(!a.same_model(&SkillsConfig { kl_coef: 0.2, ..a.clone() }));
+        let p: PretrainConfig = toml::from_str("").unwrap();
+        assert!(p.flush_subnormals, "flushing subnormals is the default");
     }
 
     #[test]

@@ -172,7 +172,7 @@ impl Pretrainer {
 
     fn resume(&mut self, dir: &Path, meta: CheckpointMeta) -> Result<(), PretrainError> {
         let mismatch = |detail: String| PretrainError::Mismatch { path: dir.to_path_buf(), detail };
-        if meta.skills != self.skills {
+        if !meta.skills.same_model(&self.skills) {
             return Err(mismatch("it was trained with a different `[skills]` config".into()));
         }
         // Steps and intervals may change between sessions (e.g. extend a run); the rest may not.
@@ -232,7 +232,7 @@ impl Pretrainer {
     pub fn warm_start(&mut self, dir: &Path) -> Result<(), PretrainError> {
         let mismatch = |detail: &str| PretrainError::Mismatch { path: dir.to_path_buf(), detail: detail.into() };
         let meta = read_meta(dir)?.ok_or_else(|| mismatch("no checkpoint.json there"))?;
-        if meta.skills != self.skills {
+        if !meta.skills.same_model(&self.skills) {
             return Err(mismatch("it was trained with a different `[skills]` config"));
         }
         let tensors = read_tensors(dir, &meta)?;
