@@ -23,8 +23,9 @@
 //! **Speed.** When all parameters share one device and dtype, [`Adam::new`] moves them into
 //! one flat buffer (`set_data`, so every handle to them, the `VarStore`'s included, sees the
 //! same storage) and keeps `m`, `v` flat too. On the CPU (f32) a step is one fused Rust pass
-//! per parameter over those buffers, large parameters split over torch's OpenMP team (`omp`); elsewhere (CUDA) one gradient `cat` plus eight
-//! whole-buffer tensor ops instead of eight ops per parameter. The per-parameter tensor path
+//! per parameter over those buffers, large parameters split over torch's OpenMP team
+//! ([`crate::omp`]); elsewhere (CUDA) one gradient `cat` plus eight whole-buffer tensor ops
+//! instead of eight ops per parameter. The per-parameter tensor path
 //! remains for steps where some gradient is missing. An `Adam` owns its parameters'
 //! storage: build one per parameter set.
 

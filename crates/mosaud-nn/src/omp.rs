@@ -20,6 +20,7 @@ type OmpThreadNum = unsafe extern "C" fn() -> i32;
 struct Runtime {
     parallel: GompParallel,
     thread_num: OmpThreadNum,
+    num_threads: OmpThreadNum,
 }
 
 fn runtime() -> Option<&'static Runtime> {
@@ -30,9 +31,11 @@ fn runtime() -> Option<&'static Runtime> {
         unsafe {
             let p = libc::dlsym(libc::RTLD_DEFAULT, c"GOMP_parallel".as_ptr());
             let t = libc::dlsym(libc::RTLD_DEFAULT, c"omp_get_thread_num".as_ptr());
-            (!p.is_null() && !t.is_null()).then(|| Runtime {
+            let k = libc::dlsym(libc::RTLD_DEFAULT, c"omp_get_num_threads".as_ptr());
+            (!p.is_null() && !t.is_null() && !k.is_null()).then(|| Runtime {
                 parallel: std::mem::transmute::<*mut c_void, GompParallel>(p),
                 thread_num: std::mem::transmute::<*mut c_void, OmpThreadNum>(t),
+                num_threads: std::mem::transmute::<*mut c_void, OmpThreadNum>(k),
             })
         }
     })
@@ -47,8 +50,8 @@ pub fn available() -> bool {
 struct Job<'a> {
     f: &'a (dyn Fn(Range<usize>) + Sync),
     n: usize,
-    threads: usize,
-    thread_num: OmpThreadNum,
+    parts: usize,
+    rt: &'a Runtime,
 }
 
 extern "C" fn trampoline(data: *mut c_void) {
@@ -56,11 +59,15 @@ extern "C" fn trampoline(data: *mut c_void) {
     // returns (it joins every thread of the team first).
     let job = unsafe { &*(data as *const Job<'_>) };
     // SAFETY: called inside the parallel region started by GOMP_parallel.
-    let id = unsafe { (job.thread_num)() } as usize;
-    let (n, k) = (job.n, job.threads);
-    let range = (id * n / k)..((id + 1) * n / k);
-    if !range.is_empty() {
-        (job.f)(range);
+    let (id, team) = unsafe { ((job.rt.thread_num)() as usize, ((job.rt.num_threads)() as usize).max(1)) };
+    // Part p goes to thread p mod team: every part runs once even if the runtime gave a
+    // smaller team than asked for (OMP_THREAD_LIMIT, OMP_DYNAMIC).
+    let (n, k) = (job.n, job.parts);
+    for p in (id..k).step_by(team) {
+        let range = (p * n / k)..((p + 1) * n / k);
+        if !range.is_empty() {
+            (job.f)(range);
+        }
     }
 }
 
@@ -74,14 +81,9 @@ pub fn parallel_chunks(n: usize, f: &(dyn Fn(Range<usize>) + Sync)) {
         .clamp(1, n.max(1));
     match runtime() {
         Some(rt) if threads > 1 => {
-            let job = Job {
-                f,
-                n,
-                threads,
-                thread_num: rt.thread_num,
-            };
-            // SAFETY: `trampoline` only reads `job`, which outlives the call; the team size is
-            // exact (flags 0), so the parts cover 0..n.
+            let job = Job { f, n, parts: threads, rt };
+            // SAFETY: `trampoline` only reads `job`, which outlives the call (GOMP_parallel
+            // returns after the whole team has finished).
             unsafe {
                 (rt.parallel)(
                     trampoline,

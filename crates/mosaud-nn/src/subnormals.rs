@@ -3,8 +3,9 @@
 //! Why: a trained skill VAE produces values below f32's smallest normal (≈ 1.2e-38, e.g. in
 //! squared small gradients), and x86 cores handle those with microcode assists that cost
 //! ~100 cycles each. Measured on the cpu preset (docs/benchmarks.md): from the 30,000-step
-//! checkpoint, 62.4 ms per pretraining step with subnormals kept and 53.7 ms flushed, with the
-//! same logged losses; from fresh weights the two are equal. `torch.set_flush_denormal(True)`
+//! checkpoint, 53.6 ms per pretraining step with subnormals kept and 49.4 ms flushed (62.4 vs
+//! 53.7 ms before the OpenMP changes), with the same logged losses; from fresh weights the two
+//! are equal. `torch.set_flush_denormal(True)`
 //! is PyTorch's switch for the same mode.
 //!
 //! The mode is a per-thread register. On Linux a thread starts with its creator's mode (the

@@ -129,8 +129,9 @@ pub struct PretrainConfig {
     pub threads: usize,
     /// Flush subnormal floats to zero on the CPU (FTZ/DAZ, `torch.set_flush_denormal`).
     /// Trained weights produce subnormals, and x86 arithmetic on them is slow: from the cpu
-    /// preset's 30,000-step checkpoint a step took 62.4 ms kept and 53.7 ms flushed, with the
-    /// same logged losses. `mosaud pretrain` sets it before torch starts its worker threads,
+    /// preset's 30,000-step checkpoint a step takes 53.6 ms kept and 49.4 ms flushed (62.4 vs
+    /// 53.7 before Adam and the GRU cells ran on torch's OpenMP team), with the same logged
+    /// losses. `mosaud pretrain` sets it before torch starts its worker threads,
     /// which inherit it (`mosaud_nn::subnormals`). Like `threads`, it may change on resume.
     #[serde(default = "d_true")]
     pub flush_subnormals: bool,

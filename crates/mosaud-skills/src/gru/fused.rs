@@ -134,7 +134,7 @@ impl BiGru {
                 // Gradients that exist already are accumulated in place by the matmuls
                 // themselves (β = 1): no temporaries, no extra pass.
                 let existing = [&layer.w_ih, &layer.w_hh, &layer.b_ih, &layer.b_hn].map(Tensor::grad);
-                let acc = existing.iter().all(|g| g.defined() && is_cpu_f32(g)).then_some(existing);
+                let acc = existing.iter().all(|g| g.defined() && is_cpu_f32(g) && g.is_contiguous()).then_some(existing);
                 let (dx, g) = self.layer_backward_taped(layer, lt, &dy, acc);
                 if let Some(g) = g {
                     fresh.push((layer, g));
