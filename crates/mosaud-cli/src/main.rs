@@ -6,6 +6,7 @@ mod demo;
 mod doctor;
 mod pretrain;
 mod skills;
+mod subnormal_mode;
 
 use clap::{Parser, Subcommand};
 use tracing_subscriber::EnvFilter;

@@ -72,9 +72,7 @@ pub fn run(args: &PretrainArgs) -> Result<()> {
         args.config.display()
     );
     // Before any torch work, so that libtorch's worker threads start with this mode.
-    if mosaud_nn::subnormals::set_flush_to_zero(cfg.pretrain.flush_subnormals).is_none() && cfg.pretrain.flush_subnormals {
-        tracing::warn!("`pretrain.flush_subnormals`: this CPU architecture has no flush-to-zero mode here; subnormals are kept");
-    }
+    crate::subnormal_mode::set(cfg.pretrain.flush_subnormals, "`pretrain.flush_subnormals`");
     if cfg.pretrain.threads > 0 {
         mosaud_core::seed::set_torch_threads(cfg.pretrain.threads);
     }

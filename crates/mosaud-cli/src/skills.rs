@@ -138,14 +138,6 @@ struct BenchArgs {
     keep_subnormals: bool,
 }
 
-/// Flush-to-zero for the network commands, set before torch starts its worker threads
-/// (they inherit it); `keep` leaves subnormals as they are.
-fn set_subnormal_mode(keep: bool) {
-    if mosaud_nn::subnormals::set_flush_to_zero(!keep).is_none() && !keep {
-        tracing::warn!("this CPU architecture has no flush-to-zero mode here; subnormals are kept");
-    }
-}
-
 pub fn run(args: &SkillsArgs) -> Result<()> {
     match &args.command {
         SkillsCommand::Label(a) => label(a),
@@ -156,7 +148,7 @@ pub fn run(args: &SkillsArgs) -> Result<()> {
 
 fn label(args: &LabelArgs) -> Result<()> {
     let device = parse_device(&args.device).map_err(|m| anyhow::anyhow!("--device: {m}"))?;
-    set_subnormal_mode(args.keep_subnormals);
+    crate::subnormal_mode::set(!args.keep_subnormals, "flush-to-zero (default; --keep-subnormals turns it off)");
     let (vae, meta) = load_skill_model(&args.checkpoint, device)?;
     let ds = mosaud_data::read_dataset(&args.dataset).with_context(|| format!("--dataset {}", args.dataset.display()))?.dataset;
     let cache = args.cache_dir.clone().unwrap_or_else(|| args.checkpoint.join("labels"));
@@ -325,7 +317,7 @@ fn median(v: &mut [f64]) -> f64 {
 
 fn bench(args: &BenchArgs) -> Result<()> {
     anyhow::ensure!(args.steps > 0 && args.batch > 0, "--steps and --batch must be at least 1");
-    set_subnormal_mode(args.keep_subnormals);
+    crate::subnormal_mode::set(!args.keep_subnormals, "flush-to-zero (default; --keep-subnormals turns it off)");
     mosaud_core::seed::set_torch_threads(args.threads);
     let mut skills: SkillsConfig = match &args.config {
         Some(p) => MosaudConfig::load(p)?.skills,

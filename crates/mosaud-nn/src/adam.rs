@@ -29,7 +29,7 @@
 //! remains for steps where some gradient is missing. An `Adam` owns its parameters'
 //! storage: build one per parameter set.
 
-use crate::tensor_memory::{f32_slice, f32_slice_mut, is_cpu_f32};
+use crate::tensor_memory::{f32_slice, is_cpu_f32, RawRows};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use tch::{nn, Kind, Tensor};
@@ -37,33 +37,6 @@ use tch::{nn, Kind, Tensor};
 /// Parameters at least this long are updated on torch's OpenMP team (`omp`); below it the
 /// fork/join costs more than the pass.
 const PARALLEL_MIN_LEN: usize = 1 << 15;
-
-/// Raw bases of one parameter's p, m and v buffers, shared by the threads of one update.
-struct RawBuffers {
-    p: *mut f32,
-    m: *mut f32,
-    v: *mut f32,
-}
-
-// SAFETY: only pointers; each thread takes a disjoint range through `parts`.
-unsafe impl Sync for RawBuffers {}
-
-impl RawBuffers {
-    /// # Safety
-    /// `range` must lie within all three buffers and no other live slice may overlap it.
-    #[allow(clippy::mut_from_ref)]
-    unsafe fn parts(&self, range: std::ops::Range<usize>) -> (&mut [f32], &mut [f32], &mut [f32]) {
-        let len = range.len();
-        // SAFETY: the caller's contract.
-        unsafe {
-            (
-                std::slice::from_raw_parts_mut(self.p.add(range.start), len),
-                std::slice::from_raw_parts_mut(self.m.add(range.start), len),
-                std::slice::from_raw_parts_mut(self.v.add(range.start), len),
-            )
-        }
-    }
-}
 
 /// Hyperparameters; defaults are torch's and optax's (lr = 3e-4 as every reference optimiser).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -231,18 +204,15 @@ impl Adam {
         // SAFETY: `p`, `m`, `v` are distinct views into this optimiser's own flat buffers;
         // `g` lives in another allocation and is only read. Nothing else touches them during
         // the step (`&mut self`, no autograd).
-        let (p, m, v) = unsafe { (f32_slice_mut(p), f32_slice_mut(m), f32_slice_mut(v)) };
+        let (p, m, v) = unsafe { (RawRows::new(p), RawRows::new(m), RawRows::new(v)) };
         let g = f32_slice(&g);
-        assert!(p.len() == g.len() && m.len() == g.len() && v.len() == g.len(), "Adam: gradient size differs from its parameter's");
+        assert!([p.len(), m.len(), v.len()] == [g.len(); 3], "Adam: gradient size differs from its parameter's");
         let decay = (1.0 - c.lr * c.weight_decay) as f32;
         let (w1, b2, w2, eps) = ((1.0 - c.beta1) as f32, c.beta2 as f32, (1.0 - c.beta2) as f32, c.eps as f32);
         let (ss, bc) = (step_size as f32, bias2_sqrt as f32);
-        let bufs = RawBuffers { p: p.as_mut_ptr(), m: m.as_mut_ptr(), v: v.as_mut_ptr() };
-        let bufs = &bufs; // the closure captures the struct (Sync), not its pointer fields
         let update = |range: std::ops::Range<usize>| {
-            // SAFETY: the parts handed out by `parallel_chunks` (or the whole) are disjoint and in
-            // bounds of the three equal-length buffers checked above.
-            let (p, m, v) = unsafe { bufs.parts(range.clone()) };
+            // SAFETY: the parts handed out by `parallel_chunks` (or the whole) are disjoint.
+            let (p, m, v) = unsafe { (p.row(range.start, range.len()), m.row(range.start, range.len()), v.row(range.start, range.len())) };
             for (((p, m), v), &g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(&g[range]) {
                 // torch's op order: decay, lerp (self + w·(end − self) for w < 0.5), mul +
                 // addcmul, sqrt / bias + eps, addcdiv.

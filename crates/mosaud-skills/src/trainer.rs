@@ -46,6 +46,8 @@ pub enum PretrainError {
     Data { name: String, detail: String },
     #[error("cannot resume from {path}: {detail}. Fix: use another `pretrain.out_dir`, or delete that folder to start over")]
     Mismatch { path: PathBuf, detail: String },
+    #[error("cannot start from the checkpoint {path}: {detail}. Fix: give a checkpoint folder written by `mosaud pretrain` (`<out_dir>/checkpoint`) with the same `[skills]` config")]
+    WarmStart { path: PathBuf, detail: String },
 }
 
 /// One line of `metrics.csv` (`NaN` where a value was not computed, e.g. train terms at step 0).
@@ -183,10 +185,7 @@ impl Pretrainer {
         if meta.dataset_fingerprint != self.dataset_fp {
             return Err(mismatch(format!("it was trained on other data (dataset fingerprint {} ≠ {})", &meta.dataset_fingerprint[..12], &self.dataset_fp[..12])));
         }
-        let tensors = read_tensors(dir, &meta)?;
-        let wpath = dir.join(&meta.weights_file);
-        self.vae.load_named(&tensors, "model.").map_err(|source| SkillCheckpointError::Weights { path: wpath.clone(), source })?;
-        self.opt.load_state(&tensors, "adam.").map_err(|source| PretrainError::Adam { path: wpath.clone(), source })?;
+        self.load_weights_and_moments(dir, &meta)?;
         self.step = meta.step;
         // Keep the CSV consistent with the checkpoint: rows after it are redone.
         let csv = self.csv_path();
@@ -230,12 +229,17 @@ impl Pretrainer {
     /// its step counter, RNG streams and config: benchmarks use it to time steps on trained
     /// values (whose subnormals cost time that fresh weights do not show). Not a resume.
     pub fn warm_start(&mut self, dir: &Path) -> Result<(), PretrainError> {
-        let mismatch = |detail: &str| PretrainError::Mismatch { path: dir.to_path_buf(), detail: detail.into() };
-        let meta = read_meta(dir)?.ok_or_else(|| mismatch("no checkpoint.json there"))?;
+        let refuse = |detail: &str| PretrainError::WarmStart { path: dir.to_path_buf(), detail: detail.into() };
+        let meta = read_meta(dir)?.ok_or_else(|| refuse("no checkpoint.json there"))?;
         if !meta.skills.same_model(&self.skills) {
-            return Err(mismatch("it was trained with a different `[skills]` config"));
+            return Err(refuse("it was trained with a different `[skills]` config"));
         }
-        let tensors = read_tensors(dir, &meta)?;
+        self.load_weights_and_moments(dir, &meta)
+    }
+
+    /// The model weights and Adam moments of the checkpoint `meta` in `dir`.
+    fn load_weights_and_moments(&mut self, dir: &Path, meta: &CheckpointMeta) -> Result<(), PretrainError> {
+        let tensors = read_tensors(dir, meta)?;
         let wpath = dir.join(&meta.weights_file);
         self.vae.load_named(&tensors, "model.").map_err(|source| SkillCheckpointError::Weights { path: wpath.clone(), source })?;
         self.opt.load_state(&tensors, "adam.").map_err(|source| PretrainError::Adam { path: wpath, source })?;

@@ -11,7 +11,7 @@
 
 use super::{BiGru, Layer};
 use mosaud_nn::{gru_cell, omp};
-use mosaud_nn::tensor_memory::{f32_slice, f32_slice_mut, is_cpu_f32};
+use mosaud_nn::tensor_memory::{f32_slice, is_cpu_f32, RawRows};
 use tch::{Device, Kind, Tensor};
 
 /// What [`BiGru::forward_taped`] keeps for [`BiGru::backward_taped`].
@@ -40,41 +40,6 @@ fn add_to_grad(p: &Tensor, g: &Tensor) {
     } else {
         // tch cannot set `.grad` directly; a backward of ⟨p, g⟩ creates it equal to g.
         (p * g.detach()).sum(Kind::Float).backward();
-    }
-}
-
-/// Row access to a contiguous f32 CPU tensor: the cell loops write rows of several tensors
-/// (and read other rows of the same ones) at once, which plain `&mut [f32]` borrows cannot
-/// express.
-#[derive(Clone, Copy)]
-struct RawRows {
-    base: *mut f32,
-    len: usize,
-}
-
-// SAFETY: a RawRows is only a pointer and a length; the threads of `omp::parallel_chunks`
-// each take the rows of their own batch entries, which `row`'s contract keeps disjoint.
-unsafe impl Send for RawRows {}
-unsafe impl Sync for RawRows {}
-
-impl RawRows {
-    /// `t` must be a work buffer of the fused GRU (fresh or from its pool): no other handle
-    /// reads or writes it while rows are handed out.
-    fn new(t: &mut Tensor) -> Self {
-        // SAFETY: the slice is dropped at once; only its pointer and length are kept, and
-        // `row`'s contract governs every later access.
-        let s = unsafe { f32_slice_mut(t) };
-        Self { base: s.as_mut_ptr(), len: s.len() }
-    }
-
-    /// # Safety
-    /// No other live reference may overlap `[off, off + len)` while the slice lives, and the
-    /// tensor must outlive it.
-    #[allow(clippy::mut_from_ref)]
-    unsafe fn row<'a>(&self, off: usize, len: usize) -> &'a mut [f32] {
-        assert!(off + len <= self.len, "row out of bounds");
-        // SAFETY: in bounds (checked); exclusivity is the caller's contract.
-        unsafe { std::slice::from_raw_parts_mut(self.base.add(off), len) }
     }
 }
 
@@ -160,16 +125,17 @@ impl BiGru {
         // its step T−1−t, so nothing is flipped).
         let gi = self.take(&[b * t, 2 * h3 as i64]);
         let gi = l.b_ih.view([-1]).addmm_out(&gi, &x2, &l.w_ih.view([-1, input]).tr()); // [B·T, 2·3H]
-        let mut states = self.take(&[2, t, b, hd as i64]); // h after step k
-        let mut saved: [Tensor; 4] = std::array::from_fn(|_| self.take(&[2, t, b, hd as i64])); // r, z, n, hn
-        let mut y = Tensor::empty([b, t, 2 * hd as i64], (Kind::Float, Device::Cpu)); // every row written below
+        let states = self.take(&[2, t, b, hd as i64]); // h after step k
+        let saved: [Tensor; 4] = std::array::from_fn(|_| self.take(&[2, t, b, hd as i64])); // r, z, n, hn
+        let y = Tensor::empty([b, t, 2 * hd as i64], (Kind::Float, Device::Cpu)); // every row written below
         let w_hh_t = l.w_hh.transpose(1, 2); // [2, H, 3H]
         let b_hn = l.b_hn.contiguous();
         let (zeros_g, zeros_h) = (vec![0.0f32; h3], vec![0.0f32; hd]);
         let (gi_s, b_hn_s) = (f32_slice(&gi), f32_slice(&b_hn));
-        let (st, y_w) = (RawRows::new(&mut states), RawRows::new(&mut y));
-        let [r, z, n, hn] = &mut saved;
-        let (r, z, n, hn) = (RawRows::new(r), RawRows::new(z), RawRows::new(n), RawRows::new(hn));
+        let [r, z, n, hn] = &saved;
+        // SAFETY: work buffers of this call (fresh or from the pool); below they are touched
+        // only through these rows until the loop ends, and outlive it.
+        let (st, y_w, r, z, n, hn) = unsafe { (RawRows::new(&states), RawRows::new(&y), RawRows::new(r), RawRows::new(z), RawRows::new(n), RawRows::new(hn)) };
         for k in 0..tu {
             // h = 0 at the first step: no recurrent matmul.
             let gh = (k > 0).then(|| states.select(1, k as i64 - 1).bmm(&w_hh_t)); // [2, B, 3H]
@@ -210,15 +176,17 @@ impl BiGru {
         let (b, tu) = (bt / t, t as usize);
         let bu = b as usize;
         // Every entry of these is written below before it is read.
-        let mut dgi = self.take(&[bt, 2 * h3 as i64]);
-        let mut dgh_all = self.take(&[2, t, b, h3 as i64]); // ∂L/∂gh per step
-        let mut dh_prev = self.take(&[2, b, hd as i64]);
+        let dgi = self.take(&[bt, 2 * h3 as i64]);
+        let dgh_all = self.take(&[2, t, b, h3 as i64]); // ∂L/∂gh per step
+        let dh_prev = self.take(&[2, b, hd as i64]);
         let mut dh_next = Tensor::zeros([2, b, hd as i64], (Kind::Float, Device::Cpu)); // ∂L/∂h arriving from step k + 1
         let zeros_h = vec![0.0f32; hd];
         let (dy_s, st_s) = (f32_slice(dy), f32_slice(&states));
         let [r, z, n, hn] = &saved;
         let (r_s, z_s, n_s, hn_s) = (f32_slice(r), f32_slice(z), f32_slice(n), f32_slice(hn));
-        let (dgi_w, dgh_w, dhp_w) = (RawRows::new(&mut dgi), RawRows::new(&mut dgh_all), RawRows::new(&mut dh_prev));
+        // SAFETY: work buffers of this call, written only through these rows in the step loop
+        // (tensor ops read `dgh_all` and `dh_prev` only between the loop's parallel parts).
+        let (dgi_w, dgh_w, dhp_w) = unsafe { (RawRows::new(&dgi), RawRows::new(&dgh_all), RawRows::new(&dh_prev)) };
         for k in (0..tu).rev() {
             let dhn_s = f32_slice(&dh_next);
             omp::parallel_chunks(bu, &|entries| {
