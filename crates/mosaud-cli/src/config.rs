@@ -40,6 +40,8 @@ mod tests {
             let c = MosaudConfig::load(&p).unwrap_or_else(|e| panic!("{e}"));
             c.skills.validate().unwrap();
             c.pretrain.validate().unwrap();
+            assert_eq!(c.pretrain.lr_schedule, mosaud_nn::LrSchedule::default(), "{name}: the reference's constant rate");
+            assert_eq!(c.pretrain.ema_decay, 0.0, "{name}: the reference hands on the last weights");
         }
     }
 

@@ -6,6 +6,8 @@
 //! - [`init`]: Flax/JAX initialisers (xavier-uniform, variance scaling, lecun-normal).
 //! - [`mlp`]: a configurable MLP (hidden sizes, activation, LayerNorm with eps, dropout).
 //! - [`adam`]: Adam/AdamW with checkpointable state, golden-tested against torch.
+//! - [`lr_schedule`]: learning-rate factors by step (constant, as the reference, or a decay).
+//! - [`polyak`]: Polyak averaging of weights (EMA of a model; SAC's target networks).
 //! - [`gru_cell`]: fused GRU cell kernels (forward/backward of one row) over f32 slices.
 //! - [`fast_math`]: vectorisable f32 `exp`, `sigmoid`, `tanh` for those kernels.
 //! - [`tensor_memory`]: checked raw views of a CPU tensor's memory for those fast paths.
@@ -16,11 +18,15 @@ pub mod adam;
 pub mod fast_math;
 pub mod gru_cell;
 pub mod init;
+pub mod lr_schedule;
 pub mod mlp;
 pub mod omp;
+pub mod polyak;
 pub mod subnormals;
 pub mod tensor_memory;
 
 pub use adam::{Adam, AdamConfig, AdamStateError};
 pub use init::Init;
+pub use lr_schedule::{LrSchedule, LrScheduleKind};
 pub use mlp::{Activation, Mlp, MlpConfig};
+pub use polyak::polyak_update;

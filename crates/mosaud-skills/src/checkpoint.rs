@@ -2,7 +2,8 @@
 //!
 //! Layout of a checkpoint folder:
 //! - `weights-<step>.safetensors`: `model.<param>` (the VAE), `adam.m.<param>`,
-//!   `adam.v.<param>`, `adam.step`;
+//!   `adam.v.<param>`, `adam.step`, and with `pretrain.ema_decay > 0` the weight average
+//!   `ema.<param>`;
 //! - `checkpoint.json`: [`CheckpointMeta`], naming the weights file and its SHA-256.
 //!
 //! Both are written atomically ([`mosaud_core::checkpoint`]); the JSON goes last and is the
@@ -100,7 +101,8 @@ pub fn read_tensors(dir: &Path, meta: &CheckpointMeta) -> Result<Vec<(String, Te
     Ok(load_tensors(&path)?)
 }
 
-/// The frozen skill model of a checkpoint folder, as the online phase uses it.
+/// The frozen skill model of a checkpoint folder, as the online phase uses it: the weight
+/// average (`ema.`) when the run kept one (`pretrain.ema_decay > 0`), else the trained weights.
 pub fn load_skill_model(dir: &Path, device: Device) -> Result<(SkillVae, CheckpointMeta), SkillCheckpointError> {
     let meta = read_meta(dir)?.ok_or_else(|| SkillCheckpointError::Invalid {
         path: dir.join(META_FILE),
@@ -109,6 +111,7 @@ pub fn load_skill_model(dir: &Path, device: Device) -> Result<(SkillVae, Checkpo
     meta.skills.validate().map_err(|e| SkillCheckpointError::Invalid { path: dir.join(META_FILE), detail: e.to_string() })?;
     let tensors = read_tensors(dir, &meta)?;
     let mut vae = SkillVae::new(&meta.skills, device);
-    vae.load_named(&tensors, "model.").map_err(|source| SkillCheckpointError::Weights { path: dir.join(&meta.weights_file), source })?;
+    let prefix = if meta.pretrain.ema_decay > 0.0 { crate::trainer::EMA_PREFIX } else { "model." };
+    vae.load_named(&tensors, prefix).map_err(|source| SkillCheckpointError::Weights { path: dir.join(&meta.weights_file), source })?;
     Ok((vae, meta))
 }

@@ -9,9 +9,10 @@
 //! [skills.labels]   # LabelConfig: offline skill labels for the online phase
 //! [pretrain]        # PretrainConfig: the training run
 //! [pretrain.adam]   # mosaud_nn::AdamConfig
+//! [pretrain.lr_schedule] # mosaud_nn::LrSchedule (constant in the reference)
 //! ```
 
-use mosaud_nn::AdamConfig;
+use mosaud_nn::{AdamConfig, LrSchedule};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -152,6 +153,15 @@ pub struct PretrainConfig {
     pub max_val_chunks: usize,
     #[serde(default)]
     pub adam: AdamConfig,
+    /// Factor on `adam.lr` by step. The reference keeps the rate constant (the default).
+    #[serde(default)]
+    pub lr_schedule: LrSchedule,
+    /// Polyak average of the weights kept beside the trained ones (`mosaud_nn::polyak`):
+    /// `avg ← d · avg + (1 − d) · w` after every Adam step. 0 (the reference): none, and the
+    /// last iterate is the model. With `d > 0` the average is what validation scores and what
+    /// `load_skill_model` hands on; the checkpoint stores it as `ema.<param>`.
+    #[serde(default)]
+    pub ema_decay: f64,
 }
 
 fn d_obs_dim() -> usize {
@@ -268,6 +278,8 @@ impl Default for PretrainConfig {
             val_fraction: d_val_fraction(),
             max_val_chunks: d_max_val(),
             adam: AdamConfig::default(),
+            lr_schedule: LrSchedule::default(),
+            ema_decay: 0.0,
         }
     }
 }
@@ -358,6 +370,12 @@ impl PretrainConfig {
         }
         if !self.adam.lr.is_finite() || self.adam.lr <= 0.0 {
             return Err(invalid("pretrain.adam.lr", "must be > 0"));
+        }
+        if let Err((field, message)) = self.lr_schedule.validate() {
+            return Err(InvalidField { field: format!("pretrain.lr_schedule.{field}"), message: message.into() });
+        }
+        if !(0.0..1.0).contains(&self.ema_decay) {
+            return Err(invalid("pretrain.ema_decay", "must lie in [0, 1) (0: no average, the reference)"));
         }
         crate::device::parse_device(&self.device).map_err(|m| invalid("pretrain.device", m))?;
         Ok(())

@@ -7,6 +7,10 @@
 //! step with the saved weights, Adam moments and step counter, reseeds identically, and
 //! therefore continues bit for bit (given the same device and thread count; one CPU thread
 //! is bit-reproducible). Validation uses the posterior mean and draws nothing.
+//!
+//! **Weight average.** With `pretrain.ema_decay > 0` a second copy of the model follows the
+//! trained one by Polyak averaging after every step; validation scores the average, and it is
+//! saved (`ema.<param>`) and resumed with the rest.
 
 use crate::checkpoint::{read_meta, read_tensors, write_checkpoint, CheckpointMeta, SkillCheckpointError};
 use crate::chunks::{chunk_starts, segments, ChunkData};
@@ -18,7 +22,7 @@ use crate::vae::SkillVae;
 use mosaud_core::seed::{derive_seed, seed_torch, splitmix64};
 use mosaud_core::CheckpointError;
 use mosaud_data::Dataset;
-use mosaud_nn::{Adam, AdamStateError};
+use mosaud_nn::{polyak_update, Adam, AdamStateError};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -28,6 +32,8 @@ use tch::{Device, Kind, Tensor};
 pub const METRICS_FILE: &str = "metrics.csv";
 /// Checkpoint folder inside `out_dir`.
 pub const CHECKPOINT_DIR: &str = "checkpoint";
+/// Prefix of the weight average's tensors in a checkpoint.
+pub const EMA_PREFIX: &str = "ema.";
 const CSV_HEADER: &str = "step,train_loss,train_nll,train_kl,val_nll,val_kl,elapsed_s";
 
 #[derive(Debug, thiserror::Error)]
@@ -67,6 +73,8 @@ pub struct Pretrainer {
     skills: SkillsConfig,
     cfg: PretrainConfig,
     vae: SkillVae,
+    /// The Polyak average of `vae` (`pretrain.ema_decay > 0`), else `None`.
+    ema: Option<SkillVae>,
     opt: Adam,
     data: ChunkData,
     train_starts: Vec<usize>,
@@ -139,10 +147,18 @@ impl Pretrainer {
         seed_torch(derive_seed(cfg.seed, "skills/init"));
         let vae = SkillVae::new(skills, device);
         let opt = Adam::new(vae.var_store(), cfg.adam.clone());
+        // The average starts at the initial weights; building it draws from torch's generator,
+        // which the first step reseeds anyway.
+        let ema = (cfg.ema_decay > 0.0).then(|| {
+            let mut avg = SkillVae::new(skills, device);
+            avg.load_named(&vae.named_tensors(), "").expect("same constructor, same names");
+            avg
+        });
         let mut run = Self {
             skills: skills.clone(),
             cfg: cfg.clone(),
             vae,
+            ema,
             opt,
             data,
             train_starts,
@@ -242,7 +258,13 @@ impl Pretrainer {
         let tensors = read_tensors(dir, meta)?;
         let wpath = dir.join(&meta.weights_file);
         self.vae.load_named(&tensors, "model.").map_err(|source| SkillCheckpointError::Weights { path: wpath.clone(), source })?;
-        self.opt.load_state(&tensors, "adam.").map_err(|source| PretrainError::Adam { path: wpath, source })?;
+        self.opt.load_state(&tensors, "adam.").map_err(|source| PretrainError::Adam { path: wpath.clone(), source })?;
+        if let Some(avg) = self.ema.as_mut() {
+            // A checkpoint written without an average (warm start only: resume insists on the
+            // same `ema_decay`) starts it at the loaded weights.
+            let prefix = if tensors.iter().any(|(n, _)| n.starts_with(EMA_PREFIX)) { EMA_PREFIX } else { "model." };
+            avg.load_named(&tensors, prefix).map_err(|source| SkillCheckpointError::Weights { path: wpath, source })?;
+        }
         Ok(())
     }
 
@@ -254,6 +276,12 @@ impl Pretrainer {
     /// The model being trained.
     pub fn vae(&self) -> &SkillVae {
         &self.vae
+    }
+
+    /// The model this run hands on: the weight average when `pretrain.ema_decay > 0`, else
+    /// the trained model itself.
+    pub fn model(&self) -> &SkillVae {
+        self.ema.as_ref().unwrap_or(&self.vae)
     }
 
     /// Chooses the fused GRU or plain autograd for the following steps (benchmarks compare
@@ -287,14 +315,19 @@ impl Pretrainer {
         let (obs, actions) = self.data.gather(&starts);
         self.opt.zero_grad();
         let l = self.vae.loss_backward(&obs, &actions);
+        self.opt.set_lr(self.cfg.adam.lr * self.cfg.lr_schedule.factor(self.step));
         self.opt.step();
+        if let Some(avg) = &self.ema {
+            polyak_update(avg.var_store(), self.vae.var_store(), self.cfg.ema_decay);
+        }
         self.step += 1;
         let terms = Tensor::stack(&[l.loss.detach(), l.nll.detach(), l.kl.detach()], 0).to_device(Device::Cpu);
         let v: Vec<f32> = Vec::try_from(terms).expect("3 floats");
         (f64::from(v[0]), f64::from(v[1]), f64::from(v[2]))
     }
 
-    /// Validation `(nll, kl)` at the posterior mean, over the held-out chunks (NaN if none).
+    /// Validation `(nll, kl)` of [`Self::model`] at the posterior mean, over the held-out
+    /// chunks (NaN if none).
     pub fn validate(&self) -> (f64, f64) {
         if self.val_starts.is_empty() {
             return (f64::NAN, f64::NAN);
@@ -303,7 +336,7 @@ impl Pretrainer {
         // No gradients here, so blocks as large as the labelling ones.
         for block in self.val_starts.chunks(self.skills.labels.block_size) {
             let (obs, actions) = self.data.gather(block);
-            let t = self.vae.eval_terms(&obs, &actions);
+            let t = self.model().eval_terms(&obs, &actions);
             let w = block.len() as f64;
             nll += w * t.nll.to_kind(Kind::Double).double_value(&[]);
             kl += w * t.kl.to_kind(Kind::Double).double_value(&[]);
@@ -324,7 +357,11 @@ impl Pretrainer {
             dataset_fingerprint: self.dataset_fp.clone(),
             dataset_name: self.dataset_name.clone(),
         };
-        write_checkpoint(&self.checkpoint_dir(), &self.vae, self.opt.state_tensors("adam."), meta)?;
+        let mut extra = self.opt.state_tensors("adam.");
+        if let Some(avg) = &self.ema {
+            extra.extend(avg.named_tensors().into_iter().map(|(n, t)| (format!("{EMA_PREFIX}{n}"), t)));
+        }
+        write_checkpoint(&self.checkpoint_dir(), &self.vae, extra, meta)?;
         Ok(())
     }
 

@@ -1,7 +1,9 @@
-//! Pretraining on a small synthetic dataset lowers the held-out loss.
+//! Pretraining on a small synthetic dataset lowers the held-out loss; a learning-rate schedule
+//! reaches the optimiser.
 
 use mosaud_skills::synthetic::{synthetic_dataset, SyntheticSpec};
 use mosaud_skills::trainer::METRICS_FILE;
+use mosaud_nn::{LrSchedule, LrScheduleKind};
 use mosaud_skills::{PretrainConfig, Pretrainer, SkillsConfig};
 
 #[test]
@@ -34,4 +36,33 @@ fn validation_loss_drops_and_the_csv_records_it() {
     assert_eq!(lines.len(), 1 + 5, "step 0 and four log rows");
     assert!(lines[5].starts_with("200,"));
     assert!(dir.path().join("checkpoint/checkpoint.json").exists());
+}
+
+#[test]
+fn a_schedule_down_to_zero_freezes_the_weights_after_its_window() {
+    let ds = synthetic_dataset(&SyntheticSpec { episodes: 8, episode_len: 40, ..Default::default() });
+    let skills = SkillsConfig { encoder_obs_hidden: vec![16], gru_hidden: 8, prior_hidden: vec![16], decoder_hidden: vec![16], ..Default::default() };
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = PretrainConfig {
+        out_dir: dir.path().to_path_buf(),
+        steps: 10,
+        batch_size: 16,
+        log_every: 5,
+        checkpoint_every: 10,
+        val_fraction: 0.2,
+        lr_schedule: LrSchedule::decay(LrScheduleKind::Linear, 2, 4, 0.0),
+        ..Default::default()
+    };
+    let mut run = Pretrainer::open(&ds, &skills, &cfg).unwrap();
+    let weights = |run: &Pretrainer| run.vae().named_tensors().into_iter().map(|(_, t)| t.copy()).collect::<Vec<_>>();
+    let changed = |a: &[tch::Tensor], b: &[tch::Tensor]| a.iter().zip(b).any(|(x, y)| !x.equal(y));
+    let mut history = vec![weights(&run)];
+    for _ in 0..6 {
+        run.train_step();
+        history.push(weights(&run));
+    }
+    // Updates 0-3 have factors 1, 1, 1, 0.5; from update 4 on the rate is 0.
+    for (step, pair) in history.windows(2).enumerate() {
+        assert_eq!(changed(&pair[0], &pair[1]), step < 4, "update {step}");
+    }
 }

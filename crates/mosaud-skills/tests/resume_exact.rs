@@ -1,10 +1,12 @@
 //! An interrupted pretraining, resumed from its checkpoint, ends with the same weights and
-//! optimiser state as an uninterrupted run. Its own test binary: one torch thread, and no
+//! optimiser state and weight average as an uninterrupted run (with a decaying learning rate,
+//! whose factor must follow the global step across the restart). Its own test binary: one torch thread, and no
 //! other test touching torch's global RNG meanwhile.
 
 use mosaud_skills::checkpoint::{read_meta, read_tensors};
 use mosaud_skills::synthetic::{synthetic_dataset, SyntheticSpec};
 use mosaud_skills::trainer::CHECKPOINT_DIR;
+use mosaud_nn::{LrSchedule, LrScheduleKind};
 use mosaud_skills::{load_skill_model, PretrainConfig, Pretrainer, SkillsConfig};
 use tch::Device;
 
@@ -20,6 +22,8 @@ fn resume_equals_uninterrupted() {
         log_every: 5,
         checkpoint_every: 10,
         val_fraction: 0.2,
+        lr_schedule: LrSchedule::decay(LrScheduleKind::Cosine, 5, 20, 0.1),
+        ema_decay: 0.9,
         ..Default::default()
     };
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
@@ -47,6 +51,7 @@ fn resume_equals_uninterrupted() {
     assert_eq!(ma.step, 25);
     assert_eq!(mb.step, 25);
     assert_eq!(ta.len(), tb.len());
+    assert!(ta.iter().any(|(n, _)| n.starts_with("ema.")), "the weight average is checkpointed");
     for ((na, xa), (nb, xb)) in ta.iter().zip(&tb) {
         assert_eq!(na, nb);
         assert!(xa.equal(xb), "tensor `{na}` differs between the resumed and the uninterrupted run");
@@ -63,6 +68,14 @@ fn resume_equals_uninterrupted() {
     other.adam.lr = 1e-2;
     let e = Pretrainer::open(&ds, &skills, &other).unwrap_err().to_string();
     assert!(e.contains("checkpoint") && e.contains("[pretrain]"), "{e}");
+    let mut other = cfg(b.path());
+    other.lr_schedule.decay_end = 30;
+    let e = Pretrainer::open(&ds, &skills, &other).unwrap_err().to_string();
+    assert!(e.contains("[pretrain]"), "a changed schedule refuses to resume: {e}");
+    let mut other = cfg(b.path());
+    other.ema_decay = 0.0;
+    let e = Pretrainer::open(&ds, &skills, &other).unwrap_err().to_string();
+    assert!(e.contains("[pretrain]"), "a changed ema_decay refuses to resume: {e}");
 
     // The frozen model loads for the online phase.
     let (vae, meta) = load_skill_model(&b.path().join(CHECKPOINT_DIR), Device::Cpu).unwrap();
