@@ -15,13 +15,11 @@ use tch::nn::VarStore;
 pub fn polyak_update(avg: &VarStore, current: &VarStore, decay: f64) {
     assert!((0.0..=1.0).contains(&decay), "polyak_update: decay {decay} outside [0, 1]");
     let current = current.variables();
-    let mut names: Vec<&String> = current.keys().collect();
-    names.sort();
     let avg_vars = avg.variables();
     assert_eq!(avg_vars.len(), current.len(), "polyak_update: the two stores hold different variables");
     tch::no_grad(|| {
-        for name in names {
-            let src = &current[name];
+        // Elementwise per variable, so the order of the map does not matter.
+        for (name, src) in &current {
             let mut dst = avg_vars.get(name).unwrap_or_else(|| panic!("polyak_update: `{name}` missing in the average")).shallow_clone();
             assert_eq!(dst.size(), src.size(), "polyak_update: `{name}` has another shape");
             let _ = dst.lerp_(src, 1.0 - decay);

@@ -241,7 +241,8 @@ impl Pretrainer {
         Ok(())
     }
 
-    /// Copies the weights and Adam moments of the checkpoint in `dir` into this run, keeping
+    /// Copies the weights and Adam moments of the checkpoint in `dir` into this run (and, when
+    /// this run keeps a weight average, the checkpoint's average or else its weights), keeping
     /// its step counter, RNG streams and config: benchmarks use it to time steps on trained
     /// values (whose subnormals cost time that fresh weights do not show). Not a resume.
     pub fn warm_start(&mut self, dir: &Path) -> Result<(), PretrainError> {

@@ -55,7 +55,8 @@ fn the_average_follows_the_formula_and_is_the_model_handed_on() {
         assert!(t.equal(ema), "`{name}`: load_skill_model does not hand on the average");
     }
     let (v_model, _) = run.validate();
-    let mut plain = Pretrainer::open(&ds, &skills, &cfg(tempfile::tempdir().unwrap().path(), 0.0)).unwrap();
+    let plain_dir = tempfile::tempdir().unwrap();
+    let mut plain = Pretrainer::open(&ds, &skills, &cfg(plain_dir.path(), 0.0)).unwrap();
     plain.warm_start(&dir_c).unwrap();
     let (v_trained, _) = plain.validate();
     assert_ne!(v_model, v_trained, "validation scores the average, not the trained weights");
