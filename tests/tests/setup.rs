@@ -10,7 +10,8 @@ fn mtime(p: &std::path::Path) -> SystemTime {
 #[test]
 fn second_setup_run_is_a_no_op() {
     let root = mosaud_tests::repo_root();
-    let watched = [root.join(".deps/kitchen_franka"), root.join(".deps/libtorch"), root.join(".deps/mujoco/libmujoco.so")];
+    let watched =
+        [root.join(".deps/kitchen_franka"), root.join(".deps/libtorch"), root.join(".deps/mujoco/libmujoco.so")];
     let before: Vec<SystemTime> = watched.iter().map(|p| mtime(p)).collect();
 
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());

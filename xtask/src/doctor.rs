@@ -5,7 +5,7 @@
 
 use crate::paths::{self, Layout};
 use anyhow::Result;
-use serde_json::{json, Value};
+use serde_json::{Value, json};
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -34,31 +34,32 @@ pub fn run(args: &DoctorArgs) -> Result<()> {
     let mut checks = Vec::new();
 
     let py = l.venv_python();
-    checks.push(Check {
-        name: "venv",
-        ok: py.exists(),
-        detail: py.display().to_string(),
-        fix: Some(FIX_SETUP.into()),
-    });
+    checks.push(Check { name: "venv", ok: py.exists(), detail: py.display().to_string(), fix: Some(FIX_SETUP.into()) });
     for (name, version) in [("torch", paths::TORCH_VERSION), ("mujoco", paths::MUJOCO_VERSION)] {
         let ok = l.has_package(name, version);
         let found = l.installed_versions(name);
         checks.push(Check {
             name: if name == "torch" { "python torch" } else { "python mujoco" },
             ok,
-            detail: format!("want {version}, found {}", if found.is_empty() { "none".into() } else { found.join(", ") }),
-            fix: Some(if found.is_empty() { FIX_SETUP.into() } else { format!("{FIX_SETUP} (it installs {name}=={version} into the venv)") }),
+            detail: format!(
+                "want {version}, found {}",
+                if found.is_empty() { "none".into() } else { found.join(", ") }
+            ),
+            fix: Some(if found.is_empty() {
+                FIX_SETUP.into()
+            } else {
+                format!("{FIX_SETUP} (it installs {name}=={version} into the venv)")
+            }),
         });
     }
 
     let libtorch = env_path("LIBTORCH", l.libtorch_link.clone());
-    let torch_version = std::fs::read_to_string(libtorch.join("version.py")).ok().and_then(|t| {
-        t.lines().find_map(|line| line.strip_prefix("__version__ = ").map(|v| v.trim_matches(['\'', '"']).to_string()))
-    });
+    let torch_version = mosaud_base::torch_version::torch_version_at(&libtorch);
     let lib_ok = libtorch.join("lib").join("libtorch_cpu.so").exists();
     checks.push(Check {
         name: "libtorch",
-        ok: lib_ok && torch_version.as_deref().is_some_and(|v| v.split('+').next() == Some(paths::TORCH_VERSION)),
+        ok: lib_ok
+            && torch_version.as_deref().is_some_and(|v| mosaud_base::torch_version::release(v) == paths::TORCH_VERSION),
         detail: format!("{} (version {})", libtorch.display(), torch_version.as_deref().unwrap_or("unknown")),
         fix: Some(format!("{FIX_SETUP}; LIBTORCH must name a libtorch {} folder", paths::TORCH_VERSION)),
     });
@@ -106,7 +107,9 @@ pub fn run(args: &DoctorArgs) -> Result<()> {
                 name: "linked libtorch",
                 ok: linked_torch.split('+').next() == Some(paths::TORCH_VERSION) && v["tensor_check"] == json!(true),
                 detail: format!("{linked_torch} at {}", v["libtorch_path"].as_str().unwrap_or("?")),
-                fix: Some("`cargo clean -p torch-sys` then `cargo xtask setup` (the build linked another libtorch)".into()),
+                fix: Some(
+                    "`cargo clean -p torch-sys` then `cargo xtask setup` (the build linked another libtorch)".into(),
+                ),
             });
             let linked_mj = v["mujoco_version"].as_str().unwrap_or("?");
             checks.push(Check {
@@ -135,10 +138,10 @@ pub fn run(args: &DoctorArgs) -> Result<()> {
     } else {
         for c in &checks {
             println!("{} {:<16} {}", if c.ok { "ok  " } else { "FAIL" }, c.name, c.detail);
-            if !c.ok {
-                if let Some(fix) = &c.fix {
-                    println!("     {:<16} fix: {fix}", "");
-                }
+            if !c.ok
+                && let Some(fix) = &c.fix
+            {
+                println!("     {:<16} fix: {fix}", "");
             }
         }
         if let Some(Ok(v)) = &probe {
@@ -146,9 +149,19 @@ pub fn run(args: &DoctorArgs) -> Result<()> {
                 "     threads          torch intra-op {}, inter-op {}, cores {}; MKL {}",
                 v["torch_threads"], v["torch_interop_threads"], v["cores"], v["mkl"]
             );
-            println!("     CUDA             {}", if v["cuda_available"] == json!(true) { format!("usable ({} device(s))", v["cuda_devices"]) } else { "not usable (CPU only)".into() });
+            println!(
+                "     CUDA             {}",
+                if v["cuda_available"] == json!(true) {
+                    format!("usable ({} device(s))", v["cuda_devices"])
+                } else {
+                    "not usable (CPU only)".into()
+                }
+            );
         }
-        println!("{}", if ok { "doctor: all checks passed" } else { "doctor: some checks failed (see fix lines above)" });
+        println!(
+            "{}",
+            if ok { "doctor: all checks passed" } else { "doctor: some checks failed (see fix lines above)" }
+        );
     }
     if !ok {
         std::process::exit(2);
@@ -166,7 +179,19 @@ fn run_probe(l: &Layout, profile: &str) -> Result<Value, String> {
     eprintln!("doctor: building and running the runtime probe (`mosaud doctor --json`)...");
     let out = Command::new(cargo)
         .current_dir(&l.root)
-        .args(["run", "--quiet", "--profile", profile, "--package", "mosaud-cli", "--bin", "mosaud", "--", "doctor", "--json"])
+        .args([
+            "run",
+            "--quiet",
+            "--profile",
+            profile,
+            "--package",
+            "mosaud-cli",
+            "--bin",
+            "mosaud",
+            "--",
+            "doctor",
+            "--json",
+        ])
         .output()
         .map_err(|e| format!("cannot run cargo: {e}"))?;
     if !out.status.success() {

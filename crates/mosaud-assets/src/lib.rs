@@ -8,8 +8,7 @@
 //! `gymnasium-robotics==1.4.2` wheel (`kitchen-env.md` §11): 80 files, listed with their
 //! SHA-256 in `kitchen_assets.sha256` beside this crate's manifest.
 
-use sha2::{Digest, Sha256};
-use std::io;
+pub use mosaud_base::hash::sha256_file;
 use std::path::Path;
 
 /// `sha256  relative/path` lines for every file of the asset folder.
@@ -37,19 +36,7 @@ pub fn manifest_entries() -> Vec<(&'static str, &'static str)> {
 
 /// SHA-256 of the manifest itself: one fingerprint for the whole asset folder.
 pub fn fingerprint() -> String {
-    hex(&Sha256::digest(KITCHEN_ASSET_MANIFEST.as_bytes()))
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-/// Streams a file through SHA-256.
-pub fn sha256_file(path: &Path) -> io::Result<String> {
-    let mut f = std::fs::File::open(path)?;
-    let mut h = Sha256::new();
-    io::copy(&mut f, &mut h)?;
-    Ok(hex(&h.finalize()))
+    mosaud_base::hash::sha256_hex(KITCHEN_ASSET_MANIFEST.as_bytes())
 }
 
 /// Checks that every manifest file exists under `root` with its recorded hash; returns the

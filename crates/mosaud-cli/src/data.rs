@@ -65,7 +65,10 @@ pub fn run(args: &DataArgs) -> Result<()> {
 
 fn run_generate(a: &GenerateArgs) -> Result<()> {
     let Some(set) = TaskSetName::parse(&a.dataset) else {
-        bail!("--dataset `{}` is not a kitchen dataset: use kitchen-complete, kitchen-partial or kitchen-mixed", a.dataset);
+        bail!(
+            "--dataset `{}` is not a kitchen dataset: use kitchen-complete, kitchen-partial or kitchen-mixed",
+            a.dataset
+        );
     };
     if a.max_attempts == 0 {
         bail!("--max-attempts must be at least 1");
@@ -79,15 +82,26 @@ fn run_generate(a: &GenerateArgs) -> Result<()> {
     spec.end_marker = if a.timeouts { EndMarker::Timeout } else { EndMarker::Terminal };
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from(format!("data/{}.hdf5", set.name())));
     let total: usize = spec.schedule().iter().map(|&(_, n)| n).sum();
-    let model = load_shared_model().context("loading the kitchen model (run `cargo xtask setup` if the assets are missing)")?;
+    let model =
+        load_shared_model().context("loading the kitchen model (run `cargo xtask setup` if the assets are missing)")?;
     let bar = ProgressBar::new(total as u64);
-    bar.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise} < {eta_precise}] {wide_bar} {pos}/{len} episodes").expect("valid template"));
-    let (dataset, meta, report) = generate(&spec, model, &|| bar.inc(1)).with_context(|| format!("generating {}", set.name()))?;
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise} < {eta_precise}] {wide_bar} {pos}/{len} episodes")
+            .expect("valid template"),
+    );
+    let (dataset, meta, report) =
+        generate(&spec, model, &|| bar.inc(1)).with_context(|| format!("generating {}", set.name()))?;
     bar.finish_and_clear();
     let options = WriteOptions { write_timeouts: a.timeouts, ..WriteOptions::default() };
     write_d4rl(&out, &dataset, &meta, &options)?;
     print_report(&report);
-    println!("wrote {} ({} rows, {} episodes, seed {})", out.display(), dataset.len(), dataset.episode_ends.len(), a.seed);
+    println!(
+        "wrote {} ({} rows, {} episodes, seed {})",
+        out.display(),
+        dataset.len(),
+        dataset.episode_ends.len(),
+        a.seed
+    );
     Ok(())
 }
 

@@ -6,9 +6,11 @@
 //! (observation, action), and reports the loss before and after. Later issues replace this
 //! with `mosaud train`.
 
-use anyhow::{ensure, Result};
-use mosaud_core::seed::{derive_seed, seed_torch, splitmix64};
+use anyhow::{Result, ensure};
 use mosaud_core::Env;
+use mosaud_core::rng::{RandomStream, Xoshiro256};
+use mosaud_core::seed::derive_seed;
+use mosaud_core::torch_setup::seed_torch;
 use mosaud_env::{KitchenConfig, KitchenEnv};
 use mosaud_nn::{Init, Mlp, MlpConfig};
 use std::time::Instant;
@@ -29,12 +31,7 @@ pub struct DemoArgs {
 }
 
 /// Robot joints whose motion the network predicts.
-const N_ROBOT: usize = 9;
-
-fn uniform(state: &mut u64) -> f32 {
-    *state = splitmix64(*state);
-    ((*state >> 40) as f32) / (1u32 << 24) as f32
-}
+const N_ROBOT: usize = mosaud_core::kitchen_dims::N_ROBOT;
 
 pub fn run(args: &DemoArgs) -> Result<()> {
     ensure!(args.episodes > 0, "--episodes must be at least 1");
@@ -43,7 +40,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let (obs_dim, act_dim) = (env.observation_dim(), env.action_dim());
 
     // 1. Simulate.
-    let mut rng = derive_seed(args.seed, "demo/actions");
+    let mut rng = Xoshiro256::seed_from_u64(derive_seed(args.seed, "demo/actions"));
     let (mut inputs, mut targets): (Vec<f32>, Vec<f32>) = (Vec::new(), Vec::new());
     let (mut steps, mut completed) = (0usize, 0usize);
     let t0 = Instant::now();
@@ -53,7 +50,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         loop {
             for a in action.iter_mut() {
                 // Smooth random walk in [-1, 1], so the arm moves rather than jitters.
-                *a = (0.9 * *a + 0.3 * (2.0 * uniform(&mut rng) - 1.0)).clamp(-1.0, 1.0);
+                *a = (0.9 * *a + 0.3 * rng.next_signed() as f32).clamp(-1.0, 1.0);
             }
             let step = env.step(&action)?;
             inputs.extend(obs.iter().chain(action.iter()));
@@ -79,7 +76,14 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let x = Tensor::from_slice(&inputs).view([n, width]);
     let y = Tensor::from_slice(&targets).view([n, N_ROBOT as i64]) * 10.0; // a friendlier scale
     let vs = nn::VarStore::new(Device::Cpu);
-    let net = Mlp::new(&vs.root(), width, N_ROBOT as i64, &MlpConfig::relu(&[128, 128]), Init::XAVIER_UNIFORM, Init::XAVIER_UNIFORM);
+    let net = Mlp::new(
+        &vs.root(),
+        width,
+        N_ROBOT as i64,
+        &MlpConfig::relu(&[128, 128]),
+        Init::XAVIER_UNIFORM,
+        Init::XAVIER_UNIFORM,
+    );
     let mut opt = nn::Adam::default().build(&vs, 1e-3)?;
     let loss = |net: &Mlp| (net.forward_t(&x, false) - &y).square().mean(Kind::Float);
     let before = tch::no_grad(|| loss(&net)).double_value(&[]);

@@ -20,17 +20,12 @@ fn loaded_libtorch_dir() -> Option<PathBuf> {
     Some(path.parent()?.parent()?.to_path_buf())
 }
 
-fn torch_version_at(dir: &std::path::Path) -> Option<String> {
-    let text = std::fs::read_to_string(dir.join("version.py")).ok()?;
-    text.lines().find_map(|l| l.strip_prefix("__version__ = ").map(|v| v.trim_matches(['\'', '"']).to_string()))
-}
-
 pub fn run(args: &DoctorArgs) -> Result<()> {
     // A real computation first: it forces libtorch to load and proves it works.
     let a = tch::Tensor::from_slice(&[1.0f32, 2.0, 3.0, 4.0]).view([2, 2]);
     let tensor_check = a.matmul(&a).sum(tch::Kind::Float).double_value(&[]) == 54.0;
     let torch_dir = loaded_libtorch_dir();
-    let torch_version = torch_dir.as_deref().and_then(torch_version_at);
+    let torch_version = torch_dir.as_deref().and_then(mosaud_base::torch_version::torch_version_at);
 
     let kitchen = match mosaud_env::AssetDir::locate().and_then(|a| mosaud_env::load_kitchen_model(&a)) {
         Ok(m) => {

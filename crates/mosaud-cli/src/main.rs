@@ -1,6 +1,5 @@
 //! `mosaud`: the command line of the MoSAUD toolkit.
 
-mod config;
 mod data;
 mod demo;
 mod doctor;

@@ -1,9 +1,9 @@
 //! `mosaud pretrain`: offline skill pretraining (the SUPE/OPAL VAE) with a progress bar,
 //! a metrics CSV, and resumable checkpoints in `pretrain.out_dir`.
 
-use crate::config::MosaudConfig;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
+use mosaud_config::MosaudConfig;
 use mosaud_skills::{Preset, Pretrainer};
 use std::path::PathBuf;
 
@@ -13,7 +13,8 @@ use std::path::PathBuf;
 pub enum PresetArg {
     /// 30 steps of batch 32: seconds, to check the wiring.
     Smoke,
-    /// 25,000 steps of batch 256: ≈ 21 minutes on 2 idle CPU cores.
+    /// 25,000 steps of batch 256: tens of minutes on 2 CPU cores (docs/skills.md has the
+    /// measured wall time).
     Cpu,
     /// The reference: 1,000,000 steps of batch 256.
     Reference,
@@ -74,7 +75,7 @@ pub fn run(args: &PretrainArgs) -> Result<()> {
     // Before any torch work, so that libtorch's worker threads start with this mode.
     crate::subnormal_mode::set(cfg.pretrain.flush_subnormals, "`pretrain.flush_subnormals`");
     if cfg.pretrain.threads > 0 {
-        mosaud_core::seed::set_torch_threads(cfg.pretrain.threads);
+        mosaud_core::torch_setup::set_torch_threads(cfg.pretrain.threads);
     }
     let loaded = mosaud_data::read_dataset(&cfg.pretrain.dataset)
         .with_context(|| format!("reading the dataset of `pretrain.dataset` = {}", cfg.pretrain.dataset.display()))?;
@@ -94,8 +95,10 @@ pub fn run(args: &PretrainArgs) -> Result<()> {
     );
     let bar = ProgressBar::new(cfg.pretrain.steps);
     bar.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise} < {eta_precise}] {wide_bar} {pos}/{len} {per_sec} {msg}")
-            .expect("static template"),
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise} < {eta_precise}] {wide_bar} {pos}/{len} {per_sec} {msg}",
+        )
+        .expect("static template"),
     );
     bar.set_position(run.step());
     bar.reset_eta();
@@ -117,7 +120,7 @@ pub fn run(args: &PretrainArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mosaud_skills::synthetic::{synthetic_dataset, SyntheticSpec};
+    use mosaud_skills::synthetic::{SyntheticSpec, synthetic_dataset};
 
     #[test]
     fn smoke_preset_trains_from_a_file_and_resumes_as_a_no_op() {
@@ -127,8 +130,15 @@ mod tests {
         mosaud_data::write_d4rl(&data, &ds, &Default::default(), &Default::default()).unwrap();
         let config = dir.path().join("run.toml");
         let out = dir.path().join("out");
-        std::fs::write(&config, format!("[pretrain]\ndataset = {:?}\nout_dir = {:?}\nval_fraction = 0.2\n", data, out)).unwrap();
-        let args = PretrainArgs { config: config.clone(), preset: Some(PresetArg::Smoke), dataset: None, out_dir: None, steps: None };
+        std::fs::write(&config, format!("[pretrain]\ndataset = {:?}\nout_dir = {:?}\nval_fraction = 0.2\n", data, out))
+            .unwrap();
+        let args = PretrainArgs {
+            config: config.clone(),
+            preset: Some(PresetArg::Smoke),
+            dataset: None,
+            out_dir: None,
+            steps: None,
+        };
         run(&args).unwrap();
         let meta = mosaud_skills::checkpoint::read_meta(&out.join("checkpoint")).unwrap().unwrap();
         assert_eq!(meta.step, 30);

@@ -20,7 +20,11 @@ fn mosaud(args: &[&str]) -> (bool, String, String) {
 fn row(stdout: &str, task: &str) -> (usize, usize, f64) {
     let line = stdout
         .lines()
-        .find(|l| l.starts_with(task) && l[task.len()..].starts_with(' ') && l[task.len()..].trim_start().starts_with(|c: char| c.is_ascii_digit()))
+        .find(|l| {
+            l.starts_with(task)
+                && l[task.len()..].starts_with(' ')
+                && l[task.len()..].trim_start().starts_with(|c: char| c.is_ascii_digit())
+        })
         .unwrap_or_else(|| panic!("no `{task}` row in:\n{stdout}"));
     let v: Vec<&str> = line[task.len()..].split_whitespace().collect();
     (v[0].parse().unwrap(), v[1].parse().unwrap(), v[2].parse().unwrap())
@@ -33,10 +37,25 @@ fn replay_reproduces_the_demos_with_their_noise_seeds() {
     let dir = tempfile::tempdir().unwrap();
     let p = |name: &str| dir.path().join(name).display().to_string();
     let data = p("complete.hdf5");
-    let (ok, out, err) = mosaud(&["data", "generate", "--dataset", "kitchen-complete", "--episodes", "2", "--seed", "5", "--out", &data]);
+    let (ok, out, err) = mosaud(&[
+        "data",
+        "generate",
+        "--dataset",
+        "kitchen-complete",
+        "--episodes",
+        "2",
+        "--seed",
+        "5",
+        "--out",
+        &data,
+    ]);
     assert!(ok, "generate failed:\n{out}\n{err}");
     let config = p("run.toml");
-    std::fs::write(&config, format!("[pretrain]\ndataset = {data:?}\nout_dir = {:?}\nval_fraction = 0.5\nthreads = 1\n", p("out"))).unwrap();
+    std::fs::write(
+        &config,
+        format!("[pretrain]\ndataset = {data:?}\nout_dir = {:?}\nval_fraction = 0.5\nthreads = 1\n", p("out")),
+    )
+    .unwrap();
     let (ok, out, err) = mosaud(&["pretrain", "--config", &config, "--preset", "smoke"]);
     assert!(ok, "pretrain failed:\n{out}\n{err}");
     let checkpoint = out.lines().last().unwrap().trim().to_string();
@@ -69,7 +88,10 @@ fn replay_reproduces_the_demos_with_their_noise_seeds() {
     // The recorded actions from the demos' seeds: every observation and every completion.
     let (ok, out, err) = replay(&["--demo-actions"]);
     assert!(ok, "replay --demo-actions failed:\n{out}\n{err}");
-    assert!(out.contains("the demos' own actions, open loop") && out.contains("start: the demos' own noise seeds"), "{out}");
+    assert!(
+        out.contains("the demos' own actions, open loop") && out.contains("start: the demos' own noise seeds"),
+        "{out}"
+    );
     let equal = out.lines().find(|l| l.starts_with("observations equal")).unwrap_or_else(|| panic!("{out}"));
     let (same, of) = equal.rsplit(": ").next().unwrap().trim_end_matches(" steps").split_once('/').unwrap();
     assert!(of.parse::<usize>().unwrap() > 400 && same == of, "{equal}");
@@ -89,7 +111,8 @@ fn replay_reproduces_the_demos_with_their_noise_seeds() {
     file.meta.episode_noise_seeds.swap(0, 1);
     let swapped = p("swapped.hdf5");
     mosaud_data::write_d4rl(Path::new(&swapped), &file.dataset, &file.meta, &Default::default()).unwrap();
-    let (ok, out, err) = mosaud(&["skills", "replay", "--checkpoint", &checkpoint, "--dataset", &swapped, "--demo-actions"]);
+    let (ok, out, err) =
+        mosaud(&["skills", "replay", "--checkpoint", &checkpoint, "--dataset", &swapped, "--demo-actions"]);
     assert!(!ok, "replay with swapped seeds succeeded:\n{out}");
     assert!(err.contains("episode 0") && err.contains("swapped.hdf5") && err.contains("--fresh-noise"), "{err}");
 

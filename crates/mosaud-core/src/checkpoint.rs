@@ -1,81 +1,20 @@
-//! Checkpoint I/O that never leaves a half-written file behind.
-//!
-//! Everything is written to `<name>.partial` in the destination folder, flushed to disk, then
-//! renamed over the destination (atomic on POSIX file systems). An interrupted write leaves at
-//! most a `.partial` file, which no reader opens.
+//! Tensor files: named tensors as safetensors, written atomically
+//! ([`mosaud_base::atomic`]). The state of learned components on top of them is
+//! [`crate::state`].
 
-use crate::error::CheckpointError;
-use sha2::{Digest, Sha256};
-use std::fs::{self, File};
-use std::io::{self, Write};
-use std::path::{Path, PathBuf};
+use mosaud_base::atomic::atomic_write_via;
+use mosaud_base::error::CheckpointError;
+use std::io;
+use std::path::Path;
 use tch::Tensor;
 
-fn partial_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(".partial");
-    path.with_file_name(name)
-}
-
-fn sync_parent(path: &Path) {
-    // Makes the rename durable; not every file system supports fsync on directories.
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if let Ok(d) = File::open(dir) {
-            let _ = d.sync_all();
-        }
-    }
-}
-
-/// Writes `path` atomically with `write`, which receives the temporary file.
-pub fn atomic_write_with(
-    path: &Path,
-    write: impl FnOnce(&mut File) -> io::Result<()>,
-) -> Result<(), CheckpointError> {
-    let err = |source| CheckpointError::Write { path: path.to_path_buf(), source };
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        fs::create_dir_all(dir).map_err(err)?;
-    }
-    let tmp = partial_path(path);
-    let result = (|| {
-        let mut f = File::create(&tmp)?;
-        write(&mut f)?;
-        f.flush()?;
-        f.sync_all()?;
-        fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = fs::remove_file(&tmp);
-        return Err(err(e));
-    }
-    sync_parent(path);
-    Ok(())
-}
-
-/// Writes bytes atomically.
-pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
-    atomic_write_with(path, |f| f.write_all(bytes))
-}
-
-/// Saves named tensors as safetensors, atomically.
+/// Saves named tensors as safetensors, atomically (CPU copies, contiguous).
 pub fn save_tensors(path: &Path, tensors: &[(String, Tensor)]) -> Result<(), CheckpointError> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        fs::create_dir_all(dir).map_err(|source| CheckpointError::Write { path: path.to_path_buf(), source })?;
-    }
-    let tmp = partial_path(path);
     let named: Vec<(&str, Tensor)> =
         tensors.iter().map(|(n, t)| (n.as_str(), t.to_device(tch::Device::Cpu).contiguous())).collect();
-    Tensor::write_safetensors(&named, &tmp).map_err(|e| CheckpointError::Format {
-        path: path.to_path_buf(),
-        detail: format!("writing safetensors failed: {e}"),
-    })?;
-    let sync = File::open(&tmp).and_then(|f| f.sync_all());
-    let done = sync.and_then(|_| fs::rename(&tmp, path));
-    if let Err(source) = done {
-        let _ = fs::remove_file(&tmp);
-        return Err(CheckpointError::Write { path: path.to_path_buf(), source });
-    }
-    sync_parent(path);
-    Ok(())
+    atomic_write_via(path, |tmp| {
+        Tensor::write_safetensors(&named, tmp).map_err(|e| io::Error::other(format!("writing safetensors failed: {e}")))
+    })
 }
 
 /// Loads every tensor of a safetensors file (on the CPU).
@@ -93,11 +32,7 @@ pub fn load_tensors(path: &Path) -> Result<Vec<(String, Tensor)>, CheckpointErro
 }
 
 /// Takes tensor `name` out of a loaded list, or says which file lacks it.
-pub fn take_tensor(
-    path: &Path,
-    tensors: &mut Vec<(String, Tensor)>,
-    name: &str,
-) -> Result<Tensor, CheckpointError> {
+pub fn take_tensor(path: &Path, tensors: &mut Vec<(String, Tensor)>, name: &str) -> Result<Tensor, CheckpointError> {
     let i = tensors
         .iter()
         .position(|(n, _)| n == name)
@@ -105,48 +40,16 @@ pub fn take_tensor(
     Ok(tensors.swap_remove(i).1)
 }
 
-/// Hex SHA-256 of bytes: fingerprints of datasets, configs and asset folders.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    let digest = Sha256::digest(bytes);
-    digest.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-/// Hex SHA-256 of a file's content, streamed.
+/// Hex SHA-256 of a file's content (errors name the file).
 pub fn sha256_file(path: &Path) -> Result<String, CheckpointError> {
-    let mut f = File::open(path).map_err(|source| CheckpointError::Read { path: path.to_path_buf(), source })?;
-    let mut h = Sha256::new();
-    io::copy(&mut f, &mut h).map_err(|source| CheckpointError::Read { path: path.to_path_buf(), source })?;
-    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+    mosaud_base::hash::sha256_file(path).map_err(|source| CheckpointError::Read { path: path.to_path_buf(), source })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::fs;
     use tch::{Device, Kind};
-
-    #[test]
-    fn atomic_write_replaces_and_leaves_no_partial() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("sub/a.json");
-        atomic_write(&p, b"one").unwrap();
-        atomic_write(&p, b"two").unwrap();
-        assert_eq!(fs::read(&p).unwrap(), b"two");
-        assert!(!partial_path(&p).exists());
-    }
-
-    #[test]
-    fn failed_write_keeps_the_old_file() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("a.bin");
-        atomic_write(&p, b"good").unwrap();
-        let r = atomic_write_with(&p, |f| {
-            f.write_all(b"half")?;
-            Err(io::Error::other("interrupted"))
-        });
-        assert!(r.unwrap_err().to_string().contains("a.bin"));
-        assert_eq!(fs::read(&p).unwrap(), b"good");
-        assert!(!partial_path(&p).exists());
-    }
 
     #[test]
     fn tensors_round_trip_and_errors_name_the_file() {
@@ -154,6 +57,7 @@ mod tests {
         let p = dir.path().join("w.safetensors");
         let t = Tensor::arange(6, (Kind::Float, Device::Cpu)).view([2, 3]);
         save_tensors(&p, &[("layer.weight".into(), t.shallow_clone())]).unwrap();
+        assert!(!mosaud_base::atomic::partial_path(&p).exists());
         let mut loaded = load_tensors(&p).unwrap();
         let back = take_tensor(&p, &mut loaded, "layer.weight").unwrap();
         assert!(back.equal(&t));
@@ -164,10 +68,7 @@ mod tests {
         fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
         let e = load_tensors(&p).unwrap_err().to_string();
         assert!(e.contains("w.safetensors") && e.contains("truncated"), "{e}");
-    }
-
-    #[test]
-    fn sha256_known_value() {
-        assert_eq!(sha256_hex(b"abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+        let e = sha256_file(&dir.path().join("none")).unwrap_err().to_string();
+        assert!(e.contains("none"), "{e}");
     }
 }

@@ -1,34 +1,7 @@
-//! Shared value types: low-level transitions, skill transitions and batches of them.
+//! Batches of skill transitions as tensors.
 
+pub use mosaud_base::types::{SkillTransition, Transition};
 use tch::{Device, Kind, Tensor};
-
-/// One low-level env step.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Transition {
-    pub observation: Vec<f32>,
-    pub action: Vec<f32>,
-    pub reward: f32,
-    pub terminated: bool,
-    pub truncated: bool,
-    pub next_observation: Vec<f32>,
-}
-
-/// One high-level step: a skill held for up to H env steps.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SkillTransition {
-    /// s_t, length S.
-    pub observation: Vec<f32>,
-    /// The executed skill in tanh space, length Z.
-    pub skill: Vec<f32>,
-    /// Σ_k γ^k r_{t+k} over the steps actually run (fewer than H if the episode ended inside).
-    pub reward: f32,
-    /// 0 if the episode terminated inside the skill (no bootstrap), else 1.
-    pub mask: f32,
-    /// The episode ended (terminated or truncated) inside this skill.
-    pub done: bool,
-    /// s_{t+H} (or the last observation if the episode ended earlier), length S.
-    pub next_observation: Vec<f32>,
-}
 
 /// A batch of skill transitions as tensors: `obs [B,S]`, `skills [B,Z]`, `rewards [B]`,
 /// `masks [B]`, `next_obs [B,S]`.
@@ -93,9 +66,7 @@ impl SkillBatch {
 
     /// Concatenates batches row-wise.
     pub fn cat(parts: &[&SkillBatch]) -> Self {
-        let c = |f: &dyn Fn(&SkillBatch) -> &Tensor| {
-            Tensor::cat(&parts.iter().map(|p| f(p)).collect::<Vec<_>>(), 0)
-        };
+        let c = |f: &dyn Fn(&SkillBatch) -> &Tensor| Tensor::cat(&parts.iter().map(|p| f(p)).collect::<Vec<_>>(), 0);
         Self {
             obs: c(&|b| &b.obs),
             skills: c(&|b| &b.skills),

@@ -41,7 +41,11 @@ pub fn write_d4rl(path: &Path, data: &Dataset, meta: &FileMeta, options: &WriteO
         return Err(werr(format!("{} episode plans given for {} episodes", meta.episode_plans.len(), episodes.len())));
     }
     if !meta.episode_noise_seeds.is_empty() && meta.episode_noise_seeds.len() != episodes.len() {
-        return Err(werr(format!("{} episode noise seeds given for {} episodes", meta.episode_noise_seeds.len(), episodes.len())));
+        return Err(werr(format!(
+            "{} episode noise seeds given for {} episodes",
+            meta.episode_noise_seeds.len(),
+            episodes.len()
+        )));
     }
     let n = data.len() as u64;
     let mut b = FileBuilder::new();
@@ -54,8 +58,14 @@ pub fn write_d4rl(path: &Path, data: &Dataset, meta: &FileMeta, options: &WriteO
         }
     };
     let flag = |v: &[bool]| v.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect::<Vec<f32>>();
-    compress(b.create_dataset("observations").with_f32_data(&data.observations).with_shape(&[n, FULL_OBS_DIM as u64]), FULL_OBS_DIM as u64);
-    compress(b.create_dataset("actions").with_f32_data(&data.actions).with_shape(&[n, ACTION_DIM as u64]), ACTION_DIM as u64);
+    compress(
+        b.create_dataset("observations").with_f32_data(&data.observations).with_shape(&[n, FULL_OBS_DIM as u64]),
+        FULL_OBS_DIM as u64,
+    );
+    compress(
+        b.create_dataset("actions").with_f32_data(&data.actions).with_shape(&[n, ACTION_DIM as u64]),
+        ACTION_DIM as u64,
+    );
     compress(b.create_dataset("rewards").with_f32_data(&data.rewards).with_shape(&[n]), 1);
     compress(b.create_dataset("terminals").with_f32_data(&flag(&data.terminals)).with_shape(&[n]), 1);
     if options.write_timeouts {
@@ -70,7 +80,9 @@ pub fn write_d4rl(path: &Path, data: &Dataset, meta: &FileMeta, options: &WriteO
     }
     if !meta.episode_noise_seeds.is_empty() {
         // Native unsigned 64-bit integers (h5py reads them as uint64): every seed exactly.
-        b.create_dataset("episode_noise_seeds").with_u64_data(&meta.episode_noise_seeds).with_shape(&[meta.episode_noise_seeds.len() as u64]);
+        b.create_dataset("episode_noise_seeds")
+            .with_u64_data(&meta.episode_noise_seeds)
+            .with_shape(&[meta.episode_noise_seeds.len() as u64]);
     }
     b.set_attr("format", AttrValue::String(FORMAT_TAG.into()));
     b.set_attr("format_version", AttrValue::I64(FORMAT_VERSION));
@@ -80,7 +92,7 @@ pub fn write_d4rl(path: &Path, data: &Dataset, meta: &FileMeta, options: &WriteO
         b.set_attr("seed", AttrValue::U64(seed));
     }
     let bytes = b.finish().map_err(|e| werr(format!("encoding HDF5: {e}")))?;
-    mosaud_core::checkpoint::atomic_write(path, &bytes).map_err(|e| werr(e.to_string()))
+    mosaud_base::atomic::atomic_write(path, &bytes).map_err(|e| werr(e.to_string()))
 }
 
 /// `infos[i]` = index of row i's episode among the episodes of the same plan (D4RL stores the
@@ -109,10 +121,19 @@ pub(crate) fn read_flat(h5: &H5File) -> Result<(Dataset, FileLayout, FileMeta), 
     let (actions, action_rows) = h5.matrix_f32("actions", ACTION_DIM, ROW_HINT)?;
     let rewards = h5.vector_f32("rewards", ROW_HINT)?;
     let terminals = h5.vector_flags("terminals", ROW_HINT)?;
-    let timeouts = if h5.has_dataset("", "timeouts")? { h5.vector_flags("timeouts", ROW_HINT)? } else { vec![false; rows] };
-    for (field, got) in [("actions", action_rows), ("rewards", rewards.len()), ("terminals", terminals.len()), ("timeouts", timeouts.len())] {
+    let timeouts =
+        if h5.has_dataset("", "timeouts")? { h5.vector_flags("timeouts", ROW_HINT)? } else { vec![false; rows] };
+    for (field, got) in [
+        ("actions", action_rows),
+        ("rewards", rewards.len()),
+        ("terminals", terminals.len()),
+        ("timeouts", timeouts.len()),
+    ] {
         if got != rows {
-            return Err(DataFileError::Layout { path: path.clone(), detail: format!("field `{field}` has {got} rows but `observations` has {rows}") });
+            return Err(DataFileError::Layout {
+                path: path.clone(),
+                detail: format!("field `{field}` has {got} rows but `observations` has {rows}"),
+            });
         }
     }
     let attrs = h5.root_attrs()?;
@@ -124,24 +145,37 @@ pub(crate) fn read_flat(h5: &H5File) -> Result<(Dataset, FileLayout, FileMeta), 
     let (layout, episode_ends) = if explicit {
         let ends = h5.vector_i64("episode_ends", "")?;
         if let Some(&bad) = ends.iter().find(|&&e| e < 0) {
-            return Err(DataFileError::Layout { path: path.clone(), detail: format!("field `episode_ends` holds {bad}") });
+            return Err(DataFileError::Layout {
+                path: path.clone(),
+                detail: format!("field `episode_ends` holds {bad}"),
+            });
         }
         (FileLayout::Mosaud, ends.into_iter().map(|e| e as usize).collect())
     } else {
         (FileLayout::D4rl, Dataset::ends_from_flags(&terminals, &timeouts))
     };
-    let episode_plans = if h5.has_dataset("", "episode_plans")? { h5.vector_string("episode_plans", "")? } else { Vec::new() };
+    let episode_plans =
+        if h5.has_dataset("", "episode_plans")? { h5.vector_string("episode_plans", "")? } else { Vec::new() };
     if !episode_plans.is_empty() && episode_plans.len() != episode_ends.len() {
         return Err(DataFileError::Layout {
             path: path.clone(),
-            detail: format!("field `episode_plans` has {} entries for {} episodes", episode_plans.len(), episode_ends.len()),
+            detail: format!(
+                "field `episode_plans` has {} entries for {} episodes",
+                episode_plans.len(),
+                episode_ends.len()
+            ),
         });
     }
-    let episode_noise_seeds = if h5.has_dataset("", "episode_noise_seeds")? { h5.vector_u64("episode_noise_seeds", "")? } else { Vec::new() };
+    let episode_noise_seeds =
+        if h5.has_dataset("", "episode_noise_seeds")? { h5.vector_u64("episode_noise_seeds", "")? } else { Vec::new() };
     if !episode_noise_seeds.is_empty() && episode_noise_seeds.len() != episode_ends.len() {
         return Err(DataFileError::Layout {
             path: path.clone(),
-            detail: format!("field `episode_noise_seeds` has {} entries for {} episodes", episode_noise_seeds.len(), episode_ends.len()),
+            detail: format!(
+                "field `episode_noise_seeds` has {} entries for {} episodes",
+                episode_noise_seeds.len(),
+                episode_ends.len()
+            ),
         });
     }
     let seed = match attrs.get("seed") {
@@ -149,7 +183,13 @@ pub(crate) fn read_flat(h5: &H5File) -> Result<(Dataset, FileLayout, FileMeta), 
         Some(AttrValue::I64(s)) => Some(*s as u64),
         _ => None,
     };
-    let meta = FileMeta { dataset_name: text("dataset_name"), generator: text("generator"), seed, episode_plans, episode_noise_seeds };
+    let meta = FileMeta {
+        dataset_name: text("dataset_name"),
+        generator: text("generator"),
+        seed,
+        episode_plans,
+        episode_noise_seeds,
+    };
     let name = path.display().to_string();
     let data = Dataset::new(name, observations, actions, rewards, terminals, timeouts, episode_ends)
         .map_err(|source| DataFileError::Invalid { path: path.clone(), source })?;

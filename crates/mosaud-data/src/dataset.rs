@@ -2,12 +2,7 @@
 
 use std::ops::Range;
 
-/// Width of a stored kitchen observation: robot qpos 9 + object qpos 21 + goal 30.
-pub const FULL_OBS_DIM: usize = 60;
-/// Width the agent sees (goal block dropped): `obs[..30]`.
-pub const AGENT_OBS_DIM: usize = 30;
-/// Low-level action width.
-pub const ACTION_DIM: usize = 9;
+pub use mosaud_base::kitchen_dims::{ACTION_DIM, AGENT_OBS_DIM, FULL_OBS_DIM};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
@@ -84,7 +79,11 @@ impl Dataset {
         }
         let bad = |detail: String| Err(DatasetError::Episodes { name: name(), detail });
         if n == 0 {
-            return if self.episode_ends.is_empty() { Ok(()) } else { bad("episodes given for an empty dataset".into()) };
+            return if self.episode_ends.is_empty() {
+                Ok(())
+            } else {
+                bad("episodes given for an empty dataset".into())
+            };
         }
         if self.episode_ends.last() != Some(&n) {
             return bad(format!("the last episode must end at row {n}, got {:?}", self.episode_ends.last()));
@@ -140,7 +139,8 @@ impl Dataset {
     /// episode), for files that carry no explicit boundaries.
     pub fn ends_from_flags(terminals: &[bool], timeouts: &[bool]) -> Vec<usize> {
         let n = terminals.len();
-        let mut ends: Vec<usize> = (0..n).filter(|&i| terminals[i] || timeouts.get(i).copied().unwrap_or(false)).map(|i| i + 1).collect();
+        let mut ends: Vec<usize> =
+            (0..n).filter(|&i| terminals[i] || timeouts.get(i).copied().unwrap_or(false)).map(|i| i + 1).collect();
         if n > 0 && ends.last() != Some(&n) {
             ends.push(n);
         }

@@ -24,7 +24,7 @@ pub struct FileMeta {
     /// empty when the file does not record plans.
     pub episode_plans: Vec<String>,
     /// Per episode, the seed its recording env was given through `KitchenEnv::reset(seed)`
-    /// (`mosaud_core::Env::reset`): that seed alone fixes the env's observation-noise stream,
+    /// (`mosaud_base::Env::reset`): that seed alone fixes the env's observation-noise stream,
     /// so resetting a `KitchenEnv` configured like the generator's with it and stepping the
     /// episode's recorded actions reproduces its recorded observations (`kitchen-env.md`
     /// §14.7; the generator's config is `mosaud_scripted::episode::generator_env_config`).

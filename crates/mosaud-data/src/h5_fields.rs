@@ -55,11 +55,21 @@ impl H5File {
     }
 
     /// A `[rows, width]` float matrix (any numeric storage type), row-major; returns the rows.
-    pub fn matrix_f32(&self, field: &str, width: usize, hint: &'static str) -> Result<(Vec<f32>, usize), DataFileError> {
+    pub fn matrix_f32(
+        &self,
+        field: &str,
+        width: usize,
+        hint: &'static str,
+    ) -> Result<(Vec<f32>, usize), DataFileError> {
         let ds = self.dataset(field, hint)?;
         let shape = ds.shape().map_err(|e| self.read_err(field, e))?;
         if shape.len() != 2 || shape[1] != width as u64 {
-            return Err(DataFileError::Shape { path: self.path.clone(), field: field.into(), shape, expected: format!("[N, {width}]") });
+            return Err(DataFileError::Shape {
+                path: self.path.clone(),
+                field: field.into(),
+                shape,
+                expected: format!("[N, {width}]"),
+            });
         }
         let values = ds.read_f32().map_err(|e| self.read_err(field, e))?;
         let rows = shape[0] as usize;
@@ -101,12 +111,18 @@ impl H5File {
             DType::I8 | DType::I16 | DType::I32 | DType::I64 => {
                 let v = ds.read_i64().map_err(|e| self.read_err(field, e))?;
                 if let Some(bad) = v.iter().find(|&&x| x < 0) {
-                    return Err(DataFileError::Layout { path: self.path.clone(), detail: format!("field `{field}` holds {bad}, expected unsigned integers") });
+                    return Err(DataFileError::Layout {
+                        path: self.path.clone(),
+                        detail: format!("field `{field}` holds {bad}, expected unsigned integers"),
+                    });
                 }
                 v.into_iter().map(|x| x as u64).collect()
             }
             other => {
-                return Err(DataFileError::Layout { path: self.path.clone(), detail: format!("field `{field}` is stored as {other}, expected unsigned integers") });
+                return Err(DataFileError::Layout {
+                    path: self.path.clone(),
+                    detail: format!("field `{field}` is stored as {other}, expected unsigned integers"),
+                });
             }
         };
         if values.len() as u64 != shape[0] {
@@ -129,7 +145,9 @@ impl H5File {
         let dtype = ds.dtype().map_err(|e| self.read_err(field, e))?;
         let flags: Vec<bool> = match dtype {
             // numpy bool: an enum over a 1-byte integer; its raw bytes are 0/1.
-            DType::Enum(_) | DType::U8 | DType::I8 => ds.read_raw().map_err(|e| self.read_err(field, e))?.iter().map(|&b| b != 0).collect(),
+            DType::Enum(_) | DType::U8 | DType::I8 => {
+                ds.read_raw().map_err(|e| self.read_err(field, e))?.iter().map(|&b| b != 0).collect()
+            }
             _ => ds.read_f64().map_err(|e| self.read_err(field, e))?.iter().map(|&v| v != 0.0).collect(),
         };
         if flags.len() as u64 != shape[0] {
@@ -141,7 +159,12 @@ impl H5File {
     fn check_vector_shape(&self, field: &str, shape: &[u64]) -> Result<(), DataFileError> {
         let ok = shape.len() == 1 || (shape.len() == 2 && shape[1] == 1);
         if !ok {
-            return Err(DataFileError::Shape { path: self.path.clone(), field: field.into(), shape: shape.to_vec(), expected: "[N]".into() });
+            return Err(DataFileError::Shape {
+                path: self.path.clone(),
+                field: field.into(),
+                shape: shape.to_vec(),
+                expected: "[N]".into(),
+            });
         }
         Ok(())
     }

@@ -47,7 +47,11 @@ pub(crate) fn read_minari(h5: &H5File) -> Result<Dataset, DataFileError> {
         let (o, o_rows) = h5.matrix_f32(&field("observations"), FULL_OBS_DIM, HINT)?;
         let (a, t) = h5.matrix_f32(&field("actions"), ACTION_DIM, HINT)?;
         if o_rows != t + 1 {
-            return Err(layout(format!("field `{}` has {o_rows} rows, expected {} (one more than `actions`)", field("observations"), t + 1)));
+            return Err(layout(format!(
+                "field `{}` has {o_rows} rows, expected {} (one more than `actions`)",
+                field("observations"),
+                t + 1
+            )));
         }
         if t == 0 {
             return Err(layout(format!("episode `{g}` has no steps")));
@@ -67,7 +71,8 @@ pub(crate) fn read_minari(h5: &H5File) -> Result<Dataset, DataFileError> {
         trunc.extend(tr);
         ends.push(rew.len());
     }
-    Dataset::new(path_name(path), obs, act, rew, term, trunc, ends).map_err(|source| DataFileError::Invalid { path: path.clone(), source })
+    Dataset::new(path_name(path), obs, act, rew, term, trunc, ends)
+        .map_err(|source| DataFileError::Invalid { path: path.clone(), source })
 }
 
 fn path_name(path: &Path) -> String {

@@ -1,7 +1,7 @@
 //! One entry point for every supported file: the layout is recognised from the contents.
 
-use crate::dataset::Dataset;
 use crate::d4rl_file::read_flat;
+use crate::dataset::Dataset;
 use crate::file_error::DataFileError;
 use crate::file_meta::{FileLayout, FileMeta};
 use crate::h5_fields::H5File;

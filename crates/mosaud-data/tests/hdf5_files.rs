@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn python() -> PathBuf {
-    let venv = std::env::var_os("MOSAUD_VENV").map(PathBuf::from).or_else(|| option_env!("MOSAUD_VENV").map(PathBuf::from));
+    let venv =
+        std::env::var_os("MOSAUD_VENV").map(PathBuf::from).or_else(|| option_env!("MOSAUD_VENV").map(PathBuf::from));
     let py = venv.expect("MOSAUD_VENV is set by .cargo/config.toml").join("bin/python");
     assert!(py.is_file(), "{} is missing: run `cargo xtask setup`", py.display());
     py
@@ -54,10 +55,9 @@ fn same_rows(a: &Dataset, b: &Dataset) {
 fn round_trip_keeps_rows_boundaries_and_provenance() {
     let dir = tempfile::tempdir().unwrap();
     let d = sample();
-    for (opts, timeouts_kept) in [
-        (WriteOptions::default(), false),
-        (WriteOptions { write_timeouts: true, gzip_level: None }, true),
-    ] {
+    for (opts, timeouts_kept) in
+        [(WriteOptions::default(), false), (WriteOptions { write_timeouts: true, gzip_level: None }, true)]
+    {
         let path = dir.path().join("sub/out.hdf5");
         write_d4rl(&path, &d, &meta(), &opts).unwrap();
         let back = read_dataset(&path).unwrap();
@@ -90,11 +90,17 @@ print(f['episode_noise_seeds'].dtype, [int(x) for x in f['episode_noise_seeds'][
         &path,
     );
     let lines: Vec<&str> = out.lines().collect();
-    assert_eq!(lines[0], "['actions', 'episode_ends', 'episode_noise_seeds', 'episode_plans', 'infos', 'observations', 'rewards', 'terminals']");
+    assert_eq!(
+        lines[0],
+        "['actions', 'episode_ends', 'episode_noise_seeds', 'episode_plans', 'infos', 'observations', 'rewards', 'terminals']"
+    );
     assert_eq!(lines[1], "(9, 60) float32 (9, 9) float32 gzip");
     assert_eq!(lines[2], "[0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 1.0] [0, 0, 0, 0, 0, 0, 1, 1, 1] [4, 6, 9]");
     assert_eq!(lines[3], "['microwave,kettle', 'light switch', 'microwave,kettle']");
-    assert_eq!(lines[4], format!("kitchen-test {} mosaud-d4rl {}", u64::MAX - 3, ((62.0f32 * 0.01 - 1.0) * 1e4).round() / 1e4));
+    assert_eq!(
+        lines[4],
+        format!("kitchen-test {} mosaud-d4rl {}", u64::MAX - 3, ((62.0f32 * 0.01 - 1.0) * 1e4).round() / 1e4)
+    );
     assert_eq!(lines[5], format!("uint64 {:?}", meta().episode_noise_seeds));
 }
 
@@ -130,12 +136,16 @@ fn episode_noise_seeds_round_trip_exactly_and_may_be_absent() {
     // negatives, floats and a wrong count are refused, naming the field.
     let rewrite = |dtype: &str, values: &str| {
         write_d4rl(&path, &sample(), &meta(), &WriteOptions::default()).unwrap();
-        let out = Command::new(python()).arg("-c").arg(SEED_REWRITER).arg(&path).arg(dtype).arg(values).output().unwrap();
+        let out =
+            Command::new(python()).arg("-c").arg(SEED_REWRITER).arg(&path).arg(dtype).arg(values).output().unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         read_dataset(&path)
     };
     assert_eq!(rewrite("uint64", "18446744073709551615,1,2").unwrap().meta.episode_noise_seeds, vec![u64::MAX, 1, 2]);
-    assert_eq!(rewrite("int64", "9223372036854775807,0,5").unwrap().meta.episode_noise_seeds, vec![i64::MAX as u64, 0, 5]);
+    assert_eq!(
+        rewrite("int64", "9223372036854775807,0,5").unwrap().meta.episode_noise_seeds,
+        vec![i64::MAX as u64, 0, 5]
+    );
     assert_eq!(rewrite("uint32", "7,8,9").unwrap().meta.episode_noise_seeds, vec![7, 8, 9]);
     for (dtype, values, needle) in [
         ("int64", "1,-2,3", "`episode_noise_seeds` holds -2"),
@@ -148,7 +158,8 @@ fn episode_noise_seeds_round_trip_exactly_and_may_be_absent() {
 
     let mut bad = meta();
     bad.episode_noise_seeds.push(4);
-    let e = write_d4rl(&dir.path().join("bad.hdf5"), &sample(), &bad, &WriteOptions::default()).unwrap_err().to_string();
+    let e =
+        write_d4rl(&dir.path().join("bad.hdf5"), &sample(), &bad, &WriteOptions::default()).unwrap_err().to_string();
     assert!(e.contains("4 episode noise seeds given for 3 episodes"), "{e}");
 }
 
@@ -158,7 +169,16 @@ fn h5py_reads_files_longer_than_one_chunk() {
     let n = 70_000;
     let ends = vec![n / 2, n];
     let term = (0..n).map(|i| ends.contains(&(i + 1))).collect();
-    let d = Dataset::new("long", vec![0.25; n * FULL_OBS_DIM], vec![0.5; n * ACTION_DIM], (0..n).map(|i| (i % 5) as f32).collect(), term, vec![false; n], ends).unwrap();
+    let d = Dataset::new(
+        "long",
+        vec![0.25; n * FULL_OBS_DIM],
+        vec![0.5; n * ACTION_DIM],
+        (0..n).map(|i| (i % 5) as f32).collect(),
+        term,
+        vec![false; n],
+        ends,
+    )
+    .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("long.hdf5");
     write_d4rl(&path, &d, &FileMeta::default(), &WriteOptions::default()).unwrap();
@@ -281,7 +301,10 @@ fn minari_files_drop_the_trailing_observation_and_keep_episode_order() {
 
     let path = minari_file(dir.path(), "short");
     let e = read_dataset(&path).unwrap_err().to_string();
-    assert!(e.contains("`episode_10/observations` has 3 rows, expected 4") && e.contains(&path.display().to_string()), "{e}");
+    assert!(
+        e.contains("`episode_10/observations` has 3 rows, expected 4") && e.contains(&path.display().to_string()),
+        "{e}"
+    );
     let e = read_dataset(&minari_file(dir.path(), "dict")).unwrap_err().to_string();
     assert!(e.contains("`episode_0/observations` is a group"), "{e}");
 }

@@ -13,12 +13,12 @@
 //! Run: `cargo bench -p mosaud-env --bench env_throughput`
 
 use criterion::{BenchmarkId, Criterion, Throughput};
-use mosaud_core::Env;
+use mosaud_base::Env;
+use mosaud_base::rng::{RandomStream, Xoshiro256};
 use mosaud_env::control::servo_targets;
 use mosaud_env::eval::EvalOptions;
 use mosaud_env::layout::{INIT_QPOS, N_ROBOT};
-use mosaud_env::rng::Xoshiro256;
-use mosaud_env::{evaluate, load_shared_model, KitchenConfig, KitchenEnv};
+use mosaud_env::{KitchenConfig, KitchenEnv, evaluate, load_shared_model};
 use mujoco_rs::prelude::{MjData, MjModel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -199,9 +199,11 @@ fn bench_eval(c: &mut Criterion, model: &Arc<MjModel>) {
                 let cpu0 = process_cpu_seconds();
                 let start = Instant::now();
                 for _ in 0..iters {
-                    let r = evaluate(model, &cfg, &seeds, EvalOptions { threads }, |seed| {
-                        let mut rng = Xoshiro256::seed_from_u64(seed);
-                        move |_obs: &[f32]| random_action(&mut rng).to_vec()
+                    let r = evaluate(model, &cfg, &seeds, EvalOptions { threads }, || {
+                        |seed| {
+                            let mut rng = Xoshiro256::seed_from_u64(seed);
+                            move |_obs: &[f32]| random_action(&mut rng).to_vec()
+                        }
                     })
                     .unwrap();
                     assert!(r.iter().all(|e| e.steps == EPISODE));

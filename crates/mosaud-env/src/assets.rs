@@ -5,12 +5,12 @@
 //! [`KITCHEN_ASSET_MANIFEST`] (80 files, SHA-256 each; crate `mosaud-assets`). The same manifest is checked here, so
 //! an edited or partial folder is refused with the fix instead of loading a different model.
 
-use mosaud_core::EnvError;
+use mosaud_base::EnvError;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, OnceLock};
 
-pub use mosaud_assets::{fingerprint as asset_fingerprint, manifest_entries, KITCHEN_ASSET_MANIFEST};
+pub use mosaud_assets::{KITCHEN_ASSET_MANIFEST, fingerprint as asset_fingerprint, manifest_entries};
 
 /// A verified kitchen asset folder.
 #[derive(Debug, Clone, PartialEq, Eq)]

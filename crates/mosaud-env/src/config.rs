@@ -1,5 +1,5 @@
 //! [`KitchenConfig`]: everything that selects a kitchen variant, loadable from TOML
-//! (`mosaud_core::config::load_toml`). Unknown keys are rejected.
+//! (`mosaud_base::config::load_toml`). Unknown keys are rejected.
 //!
 //! Defaults (an empty TOML table gives exactly these):
 //! ```toml
@@ -12,7 +12,7 @@
 //! ```
 
 use crate::tasks::{KitchenTask, TaskMask, TaskSetName};
-use mosaud_core::EnvError;
+use mosaud_base::EnvError;
 use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize, Serializer};
 use std::fmt;
@@ -174,7 +174,7 @@ impl KitchenConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mosaud_core::config::parse_toml;
+    use mosaud_base::config::parse_toml;
     use std::path::Path;
 
     #[test]

@@ -33,13 +33,7 @@ pub const POS_BOUND: [[f64; 2]; N_ROBOT] = [
 /// `ctrlrange` is the actuator range from the model (MuJoCo clamps to it too); passing it makes
 /// the written ctrl equal to what the servo actually uses. The arithmetic order matches D4RL
 /// (and the parity script) so results agree bit for bit.
-pub fn servo_targets(
-    action: &[f32],
-    base: &[f64],
-    dt: f64,
-    ctrlrange: &[[f64; 2]; N_ROBOT],
-    out: &mut [f64],
-) {
+pub fn servo_targets(action: &[f32], base: &[f64], dt: f64, ctrlrange: &[[f64; 2]; N_ROBOT], out: &mut [f64]) {
     debug_assert!(action.len() == N_ROBOT && base.len() >= N_ROBOT && out.len() == N_ROBOT);
     for i in 0..N_ROBOT {
         let a = f64::from(action[i]).clamp(-1.0, 1.0);
@@ -54,10 +48,7 @@ pub fn servo_targets(
 /// Inverse map used to turn recorded servo targets into actions (D4RL `parse_demos.py`):
 /// `a = clip((ctrl − q̃) / dt / 2, ±0.999)`.
 pub fn action_from_servo_targets(ctrl: &[f64], base: &[f64], dt: f64) -> Vec<f32> {
-    ctrl.iter()
-        .zip(base)
-        .map(|(c, q)| (((c - q) / dt - ACT_MID) / ACT_AMP).clamp(-0.999, 0.999) as f32)
-        .collect()
+    ctrl.iter().zip(base).map(|(c, q)| (((c - q) / dt - ACT_MID) / ACT_AMP).clamp(-0.999, 0.999) as f32).collect()
 }
 
 #[cfg(test)]

@@ -1,15 +1,18 @@
 //! Evaluation episodes spread over threads (`reference-algorithm.md` §12).
 //!
 //! Design: one shared `Arc<MjModel>` (MuJoCo only reads the model while stepping; mujoco-rs
-//! marks `MjModel` `Sync`), one [`KitchenEnv`] (one `MjData`) per worker thread, workers pull
-//! episode indices from a shared counter. Each episode depends only on its seed and on the
-//! policy made for it by `make_policy(seed)`, so results are identical to serial evaluation
-//! whatever the thread count or scheduling, and come back in seed order.
+//! marks `MjModel` `Sync`), one [`KitchenEnv`] (one `MjData`) and one *policy worker* per
+//! thread, workers pull episode indices from a shared counter. A worker is built on the
+//! calling thread and moved to its thread, so it only has to be `Send`: a worker can own its
+//! own copy of a tch network (tensors are `Send` but not `Sync`), and no model is shared
+//! between threads. Each episode depends only on its seed and on the policy the worker makes
+//! for it, so results are identical to serial evaluation whatever the thread count or
+//! scheduling, and come back in seed order.
 
 use crate::config::KitchenConfig;
 use crate::kitchen::KitchenEnv;
 use crate::tasks::{KitchenTask, TaskMask};
-use mosaud_core::{Env, EnvError};
+use mosaud_base::{Env, EnvError};
 use mujoco_rs::prelude::MjModel;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -63,6 +66,46 @@ pub fn mean_return(results: &[EpisodeResult]) -> f64 {
     results.iter().map(|r| r.episode_return).sum::<f64>() / results.len() as f64
 }
 
+/// The policy side of one evaluation thread: it starts each episode it is given and acts in
+/// it. It is built on the calling thread and moved to its worker thread, so it only has to be
+/// `Send`: it may own its own copy of a tch network (tensors are `Send` but not `Sync`).
+///
+/// Any `FnMut(u64) -> P + Send` closure is one, where `P: FnMut(&[f32]) -> Vec<f32>` is the
+/// per-step policy of the episode with that seed (possibly stateful, e.g.
+/// [`crate::skill::skill_policy`]); a struct that owns a model implements it directly.
+pub trait EpisodePolicy: Send {
+    /// Per-episode state (e.g. the current skill and the step within it).
+    type Episode;
+    /// Starts the episode that is reset with `seed`.
+    fn begin(&mut self, seed: u64) -> Self::Episode;
+    /// The action for agent observation `obs`.
+    fn act(&mut self, episode: &mut Self::Episode, obs: &[f32]) -> Vec<f32>;
+}
+
+impl<W, P> EpisodePolicy for W
+where
+    W: FnMut(u64) -> P + Send,
+    P: FnMut(&[f32]) -> Vec<f32>,
+{
+    type Episode = P;
+    fn begin(&mut self, seed: u64) -> P {
+        self(seed)
+    }
+    fn act(&mut self, episode: &mut P, obs: &[f32]) -> Vec<f32> {
+        episode(obs)
+    }
+}
+
+/// Runs `worker`'s episode `seed` in `env`.
+fn run_worker_episode<W: EpisodePolicy>(
+    env: &mut KitchenEnv,
+    seed: u64,
+    worker: &mut W,
+) -> Result<EpisodeResult, EnvError> {
+    let mut episode = worker.begin(seed);
+    run_episode(env, seed, |obs| worker.act(&mut episode, obs))
+}
+
 /// Runs one episode of `env` from `seed` with a per-step `policy` until it ends.
 pub fn run_episode<P>(env: &mut KitchenEnv, seed: u64, mut policy: P) -> Result<EpisodeResult, EnvError>
 where
@@ -100,19 +143,21 @@ where
 
 /// Evaluates one episode per seed with `config` over `model`, on `options.threads` threads.
 ///
-/// `make_policy(seed)` builds the (possibly stateful, e.g. [`crate::skill::skill_policy`])
-/// per-step policy of that episode; it is called on the worker thread. Results are in the
-/// order of `seeds`. The first error (e.g. a diverged episode) is returned.
-pub fn evaluate<F, P>(
+/// `make_worker()` is called on the calling thread once per thread used (at most one per
+/// episode), and the [`EpisodePolicy`] it returns moves to that thread and runs the episodes
+/// the thread takes. For results independent of the thread count, an episode must depend
+/// only on its seed and the workers' (identical) models. Results are in the order of
+/// `seeds`. The first error (e.g. a diverged episode) is returned.
+pub fn evaluate<M, W>(
     model: &Arc<MjModel>,
     config: &KitchenConfig,
     seeds: &[u64],
     options: EvalOptions,
-    make_policy: F,
+    mut make_worker: M,
 ) -> Result<Vec<EpisodeResult>, EnvError>
 where
-    F: Fn(u64) -> P + Sync,
-    P: FnMut(&[f32]) -> Vec<f32>,
+    M: FnMut() -> W,
+    W: EpisodePolicy,
 {
     config.validate()?;
     let wanted = match options.threads {
@@ -122,38 +167,43 @@ where
     let threads = wanted.clamp(1, seeds.len().max(1));
     if threads == 1 {
         let mut env = KitchenEnv::with_model(model.clone(), config.clone())?;
-        return seeds.iter().map(|&s| run_episode(&mut env, s, make_policy(s))).collect();
+        let mut worker = make_worker();
+        return seeds.iter().map(|&s| run_worker_episode(&mut env, s, &mut worker)).collect();
     }
-    // Environments are built here, on the calling thread, so a failure is reported directly
-    // and each worker owns exactly one `MjData`.
-    let envs = (0..threads)
-        .map(|_| KitchenEnv::with_model(model.clone(), config.clone()))
-        .collect::<Result<Vec<_>, _>>()?;
-    let slots: Vec<Mutex<Option<Result<EpisodeResult, EnvError>>>> =
-        seeds.iter().map(|_| Mutex::new(None)).collect();
+    // Environments and workers are built here, on the calling thread, so a failure is
+    // reported directly and each thread owns exactly one `MjData` and one worker.
+    let mut jobs = Vec::with_capacity(threads);
+    for _ in 0..threads {
+        jobs.push((KitchenEnv::with_model(model.clone(), config.clone())?, make_worker()));
+    }
+    let slots: Vec<Mutex<Option<Result<EpisodeResult, EnvError>>>> = seeds.iter().map(|_| Mutex::new(None)).collect();
     let next = AtomicUsize::new(0);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .thread_name(|i| format!("kitchen-eval-{i}"))
-        .build()
-        .map_err(|e| EnvError::Config(format!("cannot start {threads} evaluation threads: {e}")))?;
-    let (slots_ref, next_ref, make_policy) = (&slots, &next, &make_policy);
-    pool.scope(|scope| {
-        for mut env in envs {
-            scope.spawn(move |_| loop {
-                let i = next_ref.fetch_add(1, Ordering::Relaxed);
-                let Some(&seed) = seeds.get(i) else { break };
-                let r = run_episode(&mut env, seed, make_policy(seed));
-                *slots_ref[i].lock().unwrap() = Some(r);
-            });
+    let (slots_ref, next_ref) = (&slots, &next);
+    std::thread::scope(|scope| {
+        for (i, (mut env, mut worker)) in jobs.into_iter().enumerate() {
+            let spawned =
+                std::thread::Builder::new().name(format!("kitchen-eval-{i}")).spawn_scoped(scope, move || {
+                    loop {
+                        let k = next_ref.fetch_add(1, Ordering::Relaxed);
+                        let Some(&seed) = seeds.get(k) else { break };
+                        let r = run_worker_episode(&mut env, seed, &mut worker);
+                        *slots_ref[k].lock().unwrap_or_else(|p| p.into_inner()) = Some(r);
+                    }
+                });
+            // A thread that cannot start leaves its share to the others.
+            drop(spawned);
         }
     });
     let mut out = Vec::with_capacity(seeds.len());
     for slot in slots {
-        match slot.into_inner().unwrap() {
+        match slot.into_inner().unwrap_or_else(|p| p.into_inner()) {
             Some(r) => out.push(r?),
-            // Unreachable: the scope joins every worker and workers drain the whole counter.
-            None => return Err(EnvError::Simulator("an evaluation episode was not run".into())),
+            // Only if no worker thread could be started at all.
+            None => {
+                return Err(EnvError::Simulator(format!(
+                    "evaluation: no worker thread could run the episodes ({threads} asked)"
+                )));
+            }
         }
     }
     Ok(out)

@@ -9,8 +9,8 @@
 //! - [`control`]: D4RL's velocity-action → position-servo mapping and its bounds.
 //! - [`tasks`]: the seven tasks, thresholds, goals and named task sets.
 //! - [`config`]: [`KitchenConfig`] (TOML) and the reward modes.
-//! - [`rng`]: the env's own noise RNG (xoshiro256**).
-//! - [`kitchen`]: [`KitchenEnv`], the [`mosaud_core::Env`] implementation.
+//! - observation noise comes from [`mosaud_base::rng::Xoshiro256`], seeded by `reset`.
+//! - [`kitchen`]: [`KitchenEnv`], the [`mosaud_base::Env`] implementation.
 //! - [`skill`]: running a low-level policy for H steps with a fixed skill.
 //! - [`eval`]: evaluation episodes spread over threads, identical to serial.
 //!
@@ -18,10 +18,10 @@
 //! workspace run paths; the same code runs as the `usage_example` integration test):
 //!
 //! ```ignore
-//! use mosaud_core::Env;
+//! use mosaud_base::Env;
 //! use mosaud_env::{evaluate, execute_skill, load_shared_model, EvalOptions, KitchenConfig, KitchenEnv};
 //!
-//! # fn main() -> Result<(), mosaud_core::EnvError> {
+//! # fn main() -> Result<(), mosaud_base::EnvError> {
 //! let model = load_shared_model()?; // verified assets, loaded once, shared by every env
 //! let mut env = KitchenEnv::with_model(model.clone(), KitchenConfig::default())?;
 //! let s0 = env.reset(7)?; // 30-d agent observation (goal block masked)
@@ -29,9 +29,9 @@
 //! let out = execute_skill(&mut env, &s0, &[0.5; 8], 4, 0.99, decoder)?;
 //! println!("R = {}, mask = {}, done = {}", out.transition.reward, out.transition.mask, out.transition.done);
 //!
-//! // Ten eval episodes on two threads; identical to `threads: 1`.
+//! // Ten eval episodes on two threads, one policy worker each; identical to `threads: 1`.
 //! let seeds: Vec<u64> = (43..53).collect();
-//! let results = evaluate(&model, &KitchenConfig::default(), &seeds, EvalOptions { threads: 2 }, |_seed| {
+//! let results = evaluate(&model, &KitchenConfig::default(), &seeds, EvalOptions { threads: 2 }, || |_seed| {
 //!     |_obs: &[f32]| vec![0.0f32; 9]
 //! })?;
 //! println!("mean return {}", mosaud_env::eval::mean_return(&results));
@@ -46,14 +46,13 @@ pub mod eval;
 pub mod kitchen;
 pub mod layout;
 pub mod model;
-pub mod rng;
 pub mod skill;
 pub mod tasks;
 
 pub use assets::{AssetDir, KITCHEN_ASSET_MANIFEST};
 pub use config::{KitchenConfig, RewardMode, TaskSelection};
-pub use eval::{evaluate, EpisodeResult, EvalOptions};
+pub use eval::{EpisodePolicy, EpisodeResult, EvalOptions, evaluate};
 pub use kitchen::{KitchenEnv, KitchenInfo};
-pub use model::{load_kitchen_model, load_shared_model, mujoco_version, KITCHEN_MODEL_XML};
-pub use skill::{execute_skill, SkillOutcome};
-pub use tasks::{KitchenTask, TaskMask, TaskSetName, BONUS_THRESH};
+pub use model::{KITCHEN_MODEL_XML, load_kitchen_model, load_shared_model, mujoco_version};
+pub use skill::{SkillOutcome, execute_skill};
+pub use tasks::{BONUS_THRESH, KitchenTask, TaskMask, TaskSetName};

@@ -2,7 +2,7 @@
 
 use crate::assets::AssetDir;
 use crate::layout::{N_ROBOT, NQ, NV};
-use mosaud_core::EnvError;
+use mosaud_base::EnvError;
 use mujoco_rs::prelude::{MjLogMessage, MjModel, MjtLogLevel};
 use std::sync::{Arc, Once};
 

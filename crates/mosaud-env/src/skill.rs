@@ -7,7 +7,7 @@
 //! when an eval episode ends at inner step k < H−1, re-counts H−1−k rewards of the previous
 //! skill; this module has no window).
 
-use mosaud_core::{Env, EnvError, SkillTransition, Step};
+use mosaud_base::{Env, EnvError, SkillTransition, Step};
 
 /// The result of one skill execution.
 #[derive(Debug, Clone)]

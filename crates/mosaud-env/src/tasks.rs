@@ -90,12 +90,7 @@ impl KitchenTask {
 
     /// L2 distance between `qpos` (a 30-d state or the first 30 observation dims) and the goal.
     pub fn distance(self, qpos: &[f64]) -> f64 {
-        self.indices()
-            .iter()
-            .zip(self.goal())
-            .map(|(&i, g)| (qpos[i] - g).powi(2))
-            .sum::<f64>()
-            .sqrt()
+        self.indices().iter().zip(self.goal()).map(|(&i, g)| (qpos[i] - g).powi(2)).sum::<f64>().sqrt()
     }
 
     /// Whether `qpos` is within [`BONUS_THRESH`] of the goal.

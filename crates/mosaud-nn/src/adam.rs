@@ -2,7 +2,7 @@
 //!
 //! tch's `nn::Optimizer` hides its moment buffers, so a resumed run could not continue with
 //! the same optimiser state. This implementation keeps `(m, v, step)` as plain tensors that
-//! [`Adam::state_tensors`] / [`Adam::load_state`] move in and out of a checkpoint.
+//! its [`Checkpointable`] implementation moves in and out of a checkpoint.
 //!
 //! The update is torch's `_single_tensor_adam` op for op (and therefore optax's `adam` /
 //! `adamw`, which compute the same quantity):
@@ -29,10 +29,11 @@
 //! remains for steps where some gradient is missing. An `Adam` owns its parameters'
 //! storage: build one per parameter set.
 
-use crate::tensor_memory::{f32_slice, is_cpu_f32, RawRows};
+use crate::tensor_memory::{f32_slice, is_cpu_f32, raw_rows};
+use mosaud_core::CheckpointError;
+use mosaud_core::state::{Checkpointable, StateReader, u64_tensor};
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
-use tch::{nn, Kind, Tensor};
+use tch::{Kind, Tensor, nn};
 
 /// Parameters at least this long are updated on torch's OpenMP team (`omp`); below it the
 /// fork/join costs more than the pass.
@@ -78,15 +79,6 @@ impl Default for AdamConfig {
     }
 }
 
-/// Errors of loading optimiser state; each names the tensor at fault.
-#[derive(Debug, thiserror::Error)]
-pub enum AdamStateError {
-    #[error("optimiser state lacks tensor `{0}` (checkpoint from another model?)")]
-    Missing(String),
-    #[error("optimiser state tensor `{name}` has shape {got:?}, the parameter has {want:?}")]
-    Shape { name: String, got: Vec<i64>, want: Vec<i64> },
-}
-
 /// Adam over a fixed, named set of parameters.
 pub struct Adam {
     config: AdamConfig,
@@ -106,7 +98,11 @@ pub struct Adam {
 
 impl std::fmt::Debug for Adam {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Adam").field("config", &self.config).field("params", &self.names.len()).field("step", &self.step).finish()
+        f.debug_struct("Adam")
+            .field("config", &self.config)
+            .field("params", &self.names.len())
+            .field("step", &self.step)
+            .finish()
     }
 }
 
@@ -184,7 +180,15 @@ impl Adam {
     }
 
     /// torch's update for one (flat or single) tensor.
-    fn update(c: &AdamConfig, p: &mut Tensor, m: &mut Tensor, v: &mut Tensor, g: &Tensor, step_size: f64, bias2_sqrt: f64) {
+    fn update(
+        c: &AdamConfig,
+        p: &mut Tensor,
+        m: &mut Tensor,
+        v: &mut Tensor,
+        g: &Tensor,
+        step_size: f64,
+        bias2_sqrt: f64,
+    ) {
         if c.weight_decay != 0.0 {
             let _ = p.g_mul_scalar_(1.0 - c.lr * c.weight_decay);
         }
@@ -201,18 +205,22 @@ impl Adam {
     /// passes, which dominate on a memory-bound CPU).
     fn update_cpu(c: &AdamConfig, p: &Tensor, m: &Tensor, v: &Tensor, g: &Tensor, step_size: f64, bias2_sqrt: f64) {
         let g = if g.is_contiguous() { g.shallow_clone() } else { g.contiguous() };
-        // SAFETY: `p`, `m`, `v` are distinct views into this optimiser's own flat buffers;
-        // `g` lives in another allocation and is only read. Nothing else touches them during
-        // the step (`&mut self`, no autograd).
-        let (p, m, v) = unsafe { (RawRows::new(p), RawRows::new(m), RawRows::new(v)) };
-        let g = f32_slice(&g);
+        // SAFETY: `p`, `m`, `v` are disjoint views into this optimiser's own flat buffers, used
+        // below only through these rows; `g` lives in another allocation and is only read.
+        // Nothing else reads, writes or reallocates any of them during the step (`&mut self`,
+        // under `no_grad`, and the rows' last use is inside this function).
+        let (p, m, v) = unsafe { (raw_rows(p), raw_rows(m), raw_rows(v)) };
+        // SAFETY: as above: nothing writes to the gradient during the step.
+        let g = unsafe { f32_slice(&g) };
         assert!([p.len(), m.len(), v.len()] == [g.len(); 3], "Adam: gradient size differs from its parameter's");
         let decay = (1.0 - c.lr * c.weight_decay) as f32;
         let (w1, b2, w2, eps) = ((1.0 - c.beta1) as f32, c.beta2 as f32, (1.0 - c.beta2) as f32, c.eps as f32);
         let (ss, bc) = (step_size as f32, bias2_sqrt as f32);
         let update = |range: std::ops::Range<usize>| {
             // SAFETY: the parts handed out by `parallel_chunks` (or the whole) are disjoint.
-            let (p, m, v) = unsafe { (p.row(range.start, range.len()), m.row(range.start, range.len()), v.row(range.start, range.len())) };
+            let (p, m, v) = unsafe {
+                (p.row(range.start, range.len()), m.row(range.start, range.len()), v.row(range.start, range.len()))
+            };
             for (((p, m), v), &g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(&g[range]) {
                 // torch's op order: decay, lerp (self + w·(end − self) for w < 0.5), mul +
                 // addcmul, sqrt / bias + eps, addcdiv.
@@ -266,43 +274,30 @@ impl Adam {
             }
         });
     }
+}
 
-    /// The state as named tensors: `{prefix}m.{param}`, `{prefix}v.{param}` and
-    /// `{prefix}step` (a 1-element int64 tensor).
-    pub fn state_tensors(&self, prefix: &str) -> Vec<(String, Tensor)> {
+/// The state as `m.{param}`, `v.{param}` and `step` (a 1-element int64 tensor).
+impl Checkpointable for Adam {
+    fn state_tensors(&self) -> Vec<(String, Tensor)> {
         let mut out = Vec::with_capacity(2 * self.names.len() + 1);
         for ((n, m), v) in self.names.iter().zip(&self.m).zip(&self.v) {
-            out.push((format!("{prefix}m.{n}"), m.shallow_clone()));
-            out.push((format!("{prefix}v.{n}"), v.shallow_clone()));
+            out.push((format!("m.{n}"), m.shallow_clone()));
+            out.push((format!("v.{n}"), v.shallow_clone()));
         }
-        out.push((format!("{prefix}step"), Tensor::from_slice(&[self.step as i64])));
+        out.push(("step".into(), u64_tensor(self.step)));
         out
     }
 
-    /// Restores state written by [`Adam::state_tensors`] with the same `prefix`.
-    pub fn load_state(&mut self, tensors: &[(String, Tensor)], prefix: &str) -> Result<(), AdamStateError> {
-        let map: HashMap<&str, &Tensor> = tensors.iter().map(|(n, t)| (n.as_str(), t)).collect();
-        let get = |name: String| map.get(name.as_str()).copied().ok_or(AdamStateError::Missing(name));
-        let step_t = get(format!("{prefix}step"))?;
-        // Check everything before changing anything.
-        let mut pairs = Vec::with_capacity(2 * self.names.len());
-        for (i, (n, p)) in self.names.iter().zip(&self.params).enumerate() {
-            for kind in ["m", "v"] {
-                let name = format!("{prefix}{kind}.{n}");
-                let t = get(name.clone())?;
-                if t.size() != p.size() {
-                    return Err(AdamStateError::Shape { name, got: t.size(), want: p.size() });
-                }
-                pairs.push((i, kind == "m", t));
-            }
+    fn load_state(&mut self, reader: &mut StateReader) -> Result<(), CheckpointError> {
+        let step = reader.get_u64("step")?;
+        let names: Vec<(String, String)> = self.names.iter().map(|n| (format!("m.{n}"), format!("v.{n}"))).collect();
+        let mut pairs: Vec<(&str, &mut Tensor)> = Vec::with_capacity(2 * names.len());
+        for (((mn, vn), m), v) in names.iter().zip(self.m.iter_mut()).zip(self.v.iter_mut()) {
+            pairs.push((mn, m));
+            pairs.push((vn, v));
         }
-        tch::no_grad(|| {
-            for (i, is_m, t) in pairs {
-                let dst = if is_m { &mut self.m[i] } else { &mut self.v[i] };
-                dst.copy_(&t.to_kind(dst.kind()).to_device(dst.device()));
-            }
-        });
-        self.step = step_t.to_kind(Kind::Int64).int64_value(&[0]) as u64;
+        reader.copy_all(&mut pairs)?;
+        self.step = step;
         Ok(())
     }
 }
@@ -319,15 +314,20 @@ mod tests {
         let mut a = Adam::new(&vs, AdamConfig::default());
         a.backward_step(&(&w * &w).sum(Kind::Float));
         a.backward_step(&w.sum(Kind::Float));
-        let state = a.state_tensors("opt.");
+        let state = || -> Vec<(String, Tensor)> {
+            a.state_tensors().into_iter().map(|(n, t)| (format!("opt.{n}"), t)).collect()
+        };
         let vs2 = nn::VarStore::new(Device::Cpu);
         let _ = vs2.root().randn("w", &[3, 2], 0.0, 1.0);
         let mut b = Adam::new(&vs2, AdamConfig::default());
-        b.load_state(&state, "opt.").unwrap();
+        let path = std::path::Path::new("ckpt.safetensors");
+        let mut r = StateReader::new(path, state());
+        r.scoped("opt.", |r| b.load_state(r)).unwrap();
         assert_eq!(b.step_count(), 2);
         assert!(b.m[0].equal(&a.m[0]) && b.v[0].equal(&a.v[0]));
-        let e = b.load_state(&state[1..], "opt.").unwrap_err().to_string();
-        assert!(e.contains("opt.m.w"), "{e}");
+        let mut r = StateReader::new(path, state().into_iter().skip(1).collect());
+        let e = r.scoped("opt.", |r| b.load_state(r)).unwrap_err().to_string();
+        assert!(e.contains("opt.m.w") && e.contains("ckpt.safetensors"), "{e}");
     }
 
     #[test]

@@ -10,13 +10,15 @@
 //! - [`polyak`]: Polyak averaging of weights (EMA of a model; SAC's target networks).
 //! - [`gru_cell`]: fused GRU cell kernels (forward/backward of one row) over f32 slices.
 //! - [`fast_math`]: vectorisable f32 `exp`, `sigmoid`, `tanh` for those kernels.
-//! - [`tensor_memory`]: checked raw views of a CPU tensor's memory for those fast paths.
+//!   (These two are `mosaud-kernels`' modules, re-exported: a crate without libtorch, so
+//!   their tests run under Miri.)
+//! - [`tensor_memory`]: raw views of a CPU tensor's memory for those fast paths (`unsafe`,
+//!   with their contract in `# Safety`; empty tensors and bounds handled).
 //! - [`omp`]: loops on libtorch's own OpenMP threads (for the fused kernels' rows).
-//! - [`subnormals`]: flush-to-zero mode for CPU training (subnormal arithmetic is slow).
+//! - [`subnormals`]: flush-to-zero mode of the calling thread for CPU training (subnormal
+//!   arithmetic is slow), switched in a small C shim.
 
 pub mod adam;
-pub mod fast_math;
-pub mod gru_cell;
 pub mod init;
 pub mod lr_schedule;
 pub mod mlp;
@@ -25,7 +27,9 @@ pub mod polyak;
 pub mod subnormals;
 pub mod tensor_memory;
 
-pub use adam::{Adam, AdamConfig, AdamStateError};
+pub use mosaud_kernels::{fast_math, gru_cell};
+
+pub use adam::{Adam, AdamConfig};
 pub use init::Init;
 pub use lr_schedule::{LrSchedule, LrScheduleKind};
 pub use mlp::{Activation, Mlp, MlpConfig};

@@ -2,8 +2,8 @@
 
 use crate::init::Init;
 use serde::{Deserialize, Serialize};
-use tch::nn::{self, Module, ModuleT};
 use tch::Tensor;
+use tch::nn::{self, Module, ModuleT};
 
 /// Hidden-layer non-linearity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -32,7 +32,13 @@ pub struct MlpConfig {
 impl MlpConfig {
     /// Plain ReLU MLP with the given hidden widths.
     pub fn relu(hidden: &[i64]) -> Self {
-        Self { hidden: hidden.to_vec(), activation: Activation::Relu, layer_norm_eps: None, dropout: 0.0, activate_output: false }
+        Self {
+            hidden: hidden.to_vec(),
+            activation: Activation::Relu,
+            layer_norm_eps: None,
+            dropout: 0.0,
+            activate_output: false,
+        }
     }
 }
 
@@ -47,7 +53,14 @@ pub struct Mlp {
 impl Mlp {
     /// Builds the network under `path`; hidden layers use `hidden_init`, the output layer
     /// `output_init`. Parameter names: `l{i}.weight`, `l{i}.bias`, `ln{i}.weight`, ….
-    pub fn new(path: &nn::Path, input: i64, output: i64, config: &MlpConfig, hidden_init: Init, output_init: Init) -> Self {
+    pub fn new(
+        path: &nn::Path,
+        input: i64,
+        output: i64,
+        config: &MlpConfig,
+        hidden_init: Init,
+        output_init: Init,
+    ) -> Self {
         let mut layers = Vec::new();
         let mut norms = Vec::new();
         let mut width = input;

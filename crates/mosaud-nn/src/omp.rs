@@ -1,8 +1,8 @@
 //! Running a loop on libtorch's own OpenMP threads.
 //!
 //! Why not rayon or scoped threads: between BLAS calls libtorch's OpenMP worker keeps
-//! spinning on the other core, so a second pool competes with it for that core (measured: the
-//! fused GRU's cell rows on two std threads made a VAE step 70 ms instead of 57). Handing the
+//! spinning on the other core, so a second pool competes with it for that core (the fused GRU's
+//! cell rows on two std threads made a VAE step measurably slower; docs/log/). Handing the
 //! rows to the same OpenMP runtime puts them on the spinning worker itself.
 //!
 //! The runtime is found at run time (`GOMP_parallel` and `omp_get_thread_num` of the libgomp
@@ -76,22 +76,13 @@ extern "C" fn trampoline(data: *mut c_void) {
 /// is one thread, `n < 2`, or no OpenMP runtime is loaded. `f` must not panic (a panic cannot
 /// cross the OpenMP runtime; it aborts the process).
 pub fn parallel_chunks(n: usize, f: &(dyn Fn(Range<usize>) + Sync)) {
-    let threads = usize::try_from(tch::get_num_threads())
-        .unwrap_or(1)
-        .clamp(1, n.max(1));
+    let threads = usize::try_from(tch::get_num_threads()).unwrap_or(1).clamp(1, n.max(1));
     match runtime() {
         Some(rt) if threads > 1 => {
             let job = Job { f, n, parts: threads, rt };
             // SAFETY: `trampoline` only reads `job`, which outlives the call (GOMP_parallel
             // returns after the whole team has finished).
-            unsafe {
-                (rt.parallel)(
-                    trampoline,
-                    &job as *const Job<'_> as *mut c_void,
-                    threads as u32,
-                    0,
-                )
-            };
+            unsafe { (rt.parallel)(trampoline, &job as *const Job<'_> as *mut c_void, threads as u32, 0) };
         }
         _ => f(0..n),
     }
@@ -106,13 +97,9 @@ mod tests {
     fn every_index_runs_exactly_once_on_any_thread_count() {
         // Make sure libtorch (and with it libgomp) is loaded and has a team of two.
         tch::set_num_threads(2);
-        let _ = tch::Tensor::ones([64, 64], (tch::Kind::Float, tch::Device::Cpu)).matmul(
-            &tch::Tensor::ones([64, 64], (tch::Kind::Float, tch::Device::Cpu)),
-        );
-        assert!(
-            available(),
-            "libtorch's OpenMP runtime was not found in this process"
-        );
+        let _ = tch::Tensor::ones([64, 64], (tch::Kind::Float, tch::Device::Cpu))
+            .matmul(&tch::Tensor::ones([64, 64], (tch::Kind::Float, tch::Device::Cpu)));
+        assert!(available(), "libtorch's OpenMP runtime was not found in this process");
         for n in [0usize, 1, 2, 3, 257] {
             let hits: Vec<AtomicU32> = (0..n).map(|_| AtomicU32::new(0)).collect();
             let threads_seen = AtomicU32::new(0);
@@ -122,16 +109,9 @@ mod tests {
                     hits[i].fetch_add(1, Ordering::Relaxed);
                 }
             });
-            assert!(
-                hits.iter().all(|h| h.load(Ordering::Relaxed) == 1),
-                "n = {n}"
-            );
+            assert!(hits.iter().all(|h| h.load(Ordering::Relaxed) == 1), "n = {n}");
             if n >= 2 {
-                assert_eq!(
-                    threads_seen.load(Ordering::Relaxed),
-                    2,
-                    "n = {n}: both threads of the team take a part"
-                );
+                assert_eq!(threads_seen.load(Ordering::Relaxed), 2, "n = {n}: both threads of the team take a part");
             }
         }
     }

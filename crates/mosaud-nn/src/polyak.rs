@@ -20,7 +20,10 @@ pub fn polyak_update(avg: &VarStore, current: &VarStore, decay: f64) {
     tch::no_grad(|| {
         // Elementwise per variable, so the order of the map does not matter.
         for (name, src) in &current {
-            let mut dst = avg_vars.get(name).unwrap_or_else(|| panic!("polyak_update: `{name}` missing in the average")).shallow_clone();
+            let mut dst = avg_vars
+                .get(name)
+                .unwrap_or_else(|| panic!("polyak_update: `{name}` missing in the average"))
+                .shallow_clone();
             assert_eq!(dst.size(), src.size(), "polyak_update: `{name}` has another shape");
             let _ = dst.lerp_(src, 1.0 - decay);
         }
@@ -30,7 +33,7 @@ pub fn polyak_update(avg: &VarStore, current: &VarStore, decay: f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tch::{nn, Device, Kind, Tensor};
+    use tch::{Device, Kind, Tensor, nn};
 
     fn store(values: &[f32]) -> VarStore {
         let vs = VarStore::new(Device::Cpu);

@@ -8,7 +8,7 @@ use tch::{Device, Kind, Tensor};
 fn mlp_fits_a_smooth_function() {
     // A tiny network gains nothing from threads, and OpenMP spinning on a busy machine costs a lot.
     tch::set_num_threads(1);
-    mosaud_core::seed::seed_torch(0);
+    mosaud_core::torch_setup::seed_torch(0);
     let vs = nn::VarStore::new(Device::Cpu);
     let cfg = MlpConfig::relu(&[64, 64]);
     let net = Mlp::new(&vs.root(), 2, 1, &cfg, Init::XAVIER_UNIFORM, Init::XAVIER_UNIFORM);

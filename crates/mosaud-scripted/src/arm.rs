@@ -53,7 +53,11 @@ impl ArmModel {
         let gain = model.actuator_gainprm();
         let damp = model.dof_damping();
         let range = model.jnt_range();
-        Self { kp: std::array::from_fn(|i| gain[i][0]), damping: std::array::from_fn(|i| damp[i]), range: std::array::from_fn(|i| range[i]) }
+        Self {
+            kp: std::array::from_fn(|i| gain[i][0]),
+            damping: std::array::from_fn(|i| damp[i]),
+            range: std::array::from_fn(|i| range[i]),
+        }
     }
 }
 

@@ -17,8 +17,8 @@ use crate::phase::Phase;
 use crate::scene::{Scene, SceneIds};
 use crate::style::Style;
 use crate::subtasks::{self, Ctx};
-use mosaud_core::seed::derive_seed;
-use mosaud_core::{Env, EnvError};
+use mosaud_base::seed::derive_seed;
+use mosaud_base::{Env, EnvError};
 use mosaud_env::{KitchenConfig, KitchenEnv, KitchenTask, RewardMode, TaskMask, TaskSetName};
 use mujoco_rs::prelude::MjModel;
 use std::sync::Arc;
@@ -81,7 +81,11 @@ pub enum EpisodeError {
 /// early (e.g. no online reward mode); tasks and the time limit beyond the episode's length
 /// do not change observations 0..30.
 pub fn generator_env_config(step_cap: usize) -> KitchenConfig {
-    KitchenConfig { reward_mode: RewardMode::Dataset, max_episode_steps: step_cap + 1, ..KitchenConfig::named(TaskSetName::Partial) }
+    KitchenConfig {
+        reward_mode: RewardMode::Dataset,
+        max_episode_steps: step_cap + 1,
+        ..KitchenConfig::named(TaskSetName::Partial)
+    }
 }
 
 /// The env noise seed of an episode seed: what [`ScriptedKitchen::run`] passes to
@@ -122,7 +126,14 @@ impl ScriptedKitchen {
         let noise_seed = env_noise_seed(seed);
         self.env.reset(noise_seed)?;
         let mut style = Style::new(derive_seed(seed, "scripted/style"));
-        let mut ep = Episode { plan: plan.to_vec(), noise_seed, observations: vec![], actions: vec![], satisfied: vec![], completed_at: vec![None; plan.len()] };
+        let mut ep = Episode {
+            plan: plan.to_vec(),
+            noise_seed,
+            observations: vec![],
+            actions: vec![],
+            satisfied: vec![],
+            completed_at: vec![None; plan.len()],
+        };
         let r0 = self.scene().ee_rot;
         for (k, &task) in plan.iter().enumerate() {
             let start = self.scene();
@@ -145,13 +156,26 @@ impl ScriptedKitchen {
             if pause > 0 && k + 1 < plan.len() {
                 let hold = self.scene().ee_pos;
                 let g = self.scene().qpos[7];
-                self.run_phase(&Phase::fixed("pause", pause, hold).gripper(g).vmax(0.1), r0, &mut style, &mut ep, Some((k, task)))?;
+                self.run_phase(
+                    &Phase::fixed("pause", pause, hold).gripper(g).vmax(0.1),
+                    r0,
+                    &mut style,
+                    &mut ep,
+                    Some((k, task)),
+                )?;
             }
         }
         Ok(ep)
     }
 
-    fn run_phase(&mut self, phase: &Phase, r0: nalgebra::Matrix3<f64>, style: &mut Style, ep: &mut Episode, current: Option<(usize, KitchenTask)>) -> Result<(), EpisodeError> {
+    fn run_phase(
+        &mut self,
+        phase: &Phase,
+        r0: nalgebra::Matrix3<f64>,
+        style: &mut Style,
+        ep: &mut Episode,
+        current: Option<(usize, KitchenTask)>,
+    ) -> Result<(), EpisodeError> {
         let start = self.scene();
         let mut steps = 0;
         loop {
@@ -192,10 +216,11 @@ impl ScriptedKitchen {
             self.physics += t0.elapsed();
             let step = step?;
             ep.satisfied.push(step.info.satisfied.bits());
-            if let Some((k, task)) = current {
-                if ep.completed_at[k].is_none() && step.info.satisfied.contains(task) {
-                    ep.completed_at[k] = Some(ep.len());
-                }
+            if let Some((k, task)) = current
+                && ep.completed_at[k].is_none()
+                && step.info.satisfied.contains(task)
+            {
+                ep.completed_at[k] = Some(ep.len());
             }
             steps += 1;
         }

@@ -14,7 +14,7 @@
 
 use crate::episode::{Episode, ScriptedKitchen, mask_from_bits};
 use crate::plans::{COMPLETE_PLAN, DEMO_PLANS, Plan, allocate};
-use mosaud_core::seed::derive_seed;
+use mosaud_base::seed::derive_seed;
 use mosaud_data::{ACTION_DIM, Dataset, FULL_OBS_DIM, FileMeta};
 use mosaud_env::tasks::goal_vector;
 use mosaud_env::{KitchenTask, TaskMask, TaskSetName};
@@ -112,7 +112,9 @@ pub enum GenerateError {
     Invalid(#[from] mosaud_data::DatasetError),
     #[error("plan `{folder}` episode {index}: {detail}")]
     Episode { folder: &'static str, index: usize, detail: String },
-    #[error("kitchen-mixed must have no step with all of its four targets satisfied, but episode {episode} (plan `{folder}`) does at row {row}")]
+    #[error(
+        "kitchen-mixed must have no step with all of its four targets satisfied, but episode {episode} (plan `{folder}`) does at row {row}"
+    )]
     MixedAllFour { folder: &'static str, episode: usize, row: usize },
 }
 
@@ -146,15 +148,25 @@ fn run_job(kitchen: &mut ScriptedKitchen, job: &Job, spec: &GenerateSpec) -> Res
                     return Ok(out);
                 }
             }
-            Err(crate::EpisodeError::Env(mosaud_core::EnvError::Diverged { .. })) => out.diverged += 1,
-            Err(e) => return Err(GenerateError::Episode { folder: job.plan.folder, index: job.index, detail: e.to_string() }),
+            Err(crate::EpisodeError::Env(mosaud_base::EnvError::Diverged { .. })) => out.diverged += 1,
+            Err(e) => {
+                return Err(GenerateError::Episode {
+                    folder: job.plan.folder,
+                    index: job.index,
+                    detail: e.to_string(),
+                });
+            }
         }
     }
     Ok(out)
 }
 
 /// Generates the dataset; `progress` is called once per finished episode slot.
-pub fn generate(spec: &GenerateSpec, model: Arc<MjModel>, progress: &(dyn Fn() + Sync)) -> Result<(Dataset, FileMeta, GenerationReport), GenerateError> {
+pub fn generate(
+    spec: &GenerateSpec,
+    model: Arc<MjModel>,
+    progress: &(dyn Fn() + Sync),
+) -> Result<(Dataset, FileMeta, GenerationReport), GenerateError> {
     let started = Instant::now();
     let schedule = spec.schedule();
     let jobs: Vec<Job> = schedule.iter().flat_map(|&(plan, n)| (0..n).map(move |index| Job { plan, index })).collect();
@@ -179,7 +191,8 @@ pub fn generate(spec: &GenerateSpec, model: Arc<MjModel>, progress: &(dyn Fn() +
 
     let targets = TaskMask::from_tasks(spec.set.tasks());
     let goal: Vec<f32> = goal_vector(targets).iter().map(|&g| g as f32).collect();
-    let (mut obs, mut act, mut rew, mut ends, mut plans_out, mut noise_seeds) = (vec![], vec![], vec![], vec![], vec![], vec![]);
+    let (mut obs, mut act, mut rew, mut ends, mut plans_out, mut noise_seeds) =
+        (vec![], vec![], vec![], vec![], vec![], vec![]);
     let mut report = GenerationReport {
         plans: vec![],
         subtasks: KitchenTask::ALL.iter().map(|&t| (t, 0, 0)).collect(),
@@ -217,7 +230,11 @@ pub fn generate(spec: &GenerateSpec, model: Arc<MjModel>, progress: &(dyn Fn() +
                 if hit == targets && all_at.is_none() {
                     all_at = Some(t + 1);
                     if spec.set == TaskSetName::Mixed {
-                        return Err(GenerateError::MixedAllFour { folder: plan.folder, episode: episode_index, row: rew.len() - 1 });
+                        return Err(GenerateError::MixedAllFour {
+                            folder: plan.folder,
+                            episode: episode_index,
+                            row: rew.len() - 1,
+                        });
                     }
                 }
             }
@@ -226,7 +243,8 @@ pub fn generate(spec: &GenerateSpec, model: Arc<MjModel>, progress: &(dyn Fn() +
             }
             if plan == COMPLETE_PLAN {
                 let complete = TaskMask::from_tasks(TaskSetName::Complete.tasks());
-                if let Some(t) = ep.satisfied.iter().position(|&b| mask_from_bits(b).intersection(complete) == complete) {
+                if let Some(t) = ep.satisfied.iter().position(|&b| mask_from_bits(b).intersection(complete) == complete)
+                {
                     report.complete_plan_steps.push(t + 1);
                 }
             }

@@ -29,7 +29,11 @@ pub struct Phase {
 
 impl Phase {
     /// A phase toward `target`, open gripper, v_max 0.6, no early exit.
-    pub fn to(name: &'static str, max_steps: usize, target: impl Fn(&Scene, &Scene) -> Vector3<f64> + Send + Sync + 'static) -> Self {
+    pub fn to(
+        name: &'static str,
+        max_steps: usize,
+        target: impl Fn(&Scene, &Scene) -> Vector3<f64> + Send + Sync + 'static,
+    ) -> Self {
         Self { name, target: Box::new(target), max_steps, gripper: OPEN, vmax: 0.6, rot: None, tol: None, exit: None }
     }
 
@@ -79,10 +83,10 @@ impl Phase {
         if steps >= self.max_steps {
             return true;
         }
-        if let Some(t) = self.tol {
-            if (scene.ee_pos - (self.target)(scene, start)).norm() < t {
-                return true;
-            }
+        if let Some(t) = self.tol
+            && (scene.ee_pos - (self.target)(scene, start)).norm() < t
+        {
+            return true;
         }
         self.exit.as_ref().is_some_and(|f| f(scene))
     }

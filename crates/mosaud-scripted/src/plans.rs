@@ -23,7 +23,8 @@ const fn p(folder: &'static str, tasks: [KitchenTask; 4], demos: usize) -> Plan 
 }
 
 /// The plan of kitchen-complete: microwave → kettle → light switch → slide cabinet.
-pub const COMPLETE_PLAN: Plan = p("friday_microwave_kettle_switch_slide", [Microwave, Kettle, LightSwitch, SlideCabinet], 19);
+pub const COMPLETE_PLAN: Plan =
+    p("friday_microwave_kettle_switch_slide", [Microwave, Kettle, LightSwitch, SlideCabinet], 19);
 
 /// Every folder of §13.3 (553 demos in all).
 pub const DEMO_PLANS: [Plan; 24] = [

@@ -45,7 +45,13 @@ pub fn draw(stats: &DatasetStats, path: &Path) -> Result<(), PlotError> {
     let root = BitMapBackend::new(path, (W, H)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     let (top, bottom) = root.split_vertically(H as i32 / 2);
-    text(&root, 20, 10, &format!("{}: {} rows, {} episodes", short(&stats.name), stats.rows, stats.lengths.len()), BLACK);
+    text(
+        &root,
+        20,
+        10,
+        &format!("{}: {} rows, {} episodes", short(&stats.name), stats.rows, stats.lengths.len()),
+        BLACK,
+    );
 
     // Episode lengths, bins of 20 steps.
     let bin = 20;
@@ -62,9 +68,11 @@ pub fn draw(stats: &DatasetStats, path: &Path) -> Result<(), PlotError> {
     for (i, &c) in counts.iter().enumerate() {
         let bh = (c * h as usize / peak) as i32;
         let x = x0 + i as i32 * bw;
-        top.draw(&Rectangle::new([(x, y0 + h - bh), (x + bw - 2, y0 + h)], BLUE.mix(0.7).filled())).map_err(|e| err(e.to_string()))?;
+        top.draw(&Rectangle::new([(x, y0 + h - bh), (x + bw - 2, y0 + h)], BLUE.mix(0.7).filled()))
+            .map_err(|e| err(e.to_string()))?;
     }
-    top.draw(&PathElement::new(vec![(x0, y0), (x0, y0 + h), (x0 + w, y0 + h)], BLACK)).map_err(|e| err(e.to_string()))?;
+    top.draw(&PathElement::new(vec![(x0, y0), (x0, y0 + h), (x0 + w, y0 + h)], BLACK))
+        .map_err(|e| err(e.to_string()))?;
     text(&top, x0 - 70, y0 - 4, &format!("{peak:>4}"), BLACK);
     text(&top, x0 - 70, y0 + h - 12, "   0", BLACK);
     for i in (0..=bins).step_by((bins / 8).max(1)) {
@@ -80,7 +88,9 @@ pub fn draw(stats: &DatasetStats, path: &Path) -> Result<(), PlotError> {
         let y = y0 + i as i32 * 44;
         text(&bottom, 20, y + 10, t.name(), BLACK);
         let bw = (c * w as usize / n) as i32;
-        bottom.draw(&Rectangle::new([(x0, y), (x0 + bw.max(1), y + 32)], RED.mix(0.6).filled())).map_err(|e| err(e.to_string()))?;
+        bottom
+            .draw(&Rectangle::new([(x0, y), (x0 + bw.max(1), y + 32)], RED.mix(0.6).filled()))
+            .map_err(|e| err(e.to_string()))?;
         text(&bottom, x0 + bw + 10, y + 10, &format!("{c}"), BLACK);
     }
     root.present().map_err(|e| err(e.to_string()))

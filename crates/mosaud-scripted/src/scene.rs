@@ -1,7 +1,7 @@
 //! Privileged view of the kitchen for the controllers: the poses they aim at, read from the
 //! simulator once per env step (`kitchen-env.md` §11 sites, §14.1).
 
-use mosaud_core::EnvError;
+use mosaud_base::EnvError;
 use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
 use nalgebra::{Matrix3, Vector3};
 use std::sync::Arc;
@@ -22,9 +22,11 @@ pub struct SceneIds {
 }
 
 fn id(model: &MjModel, kind: MjtObjBase, name: &str) -> Result<usize, EnvError> {
-    model
-        .name_to_id(kind, name)
-        .ok_or_else(|| EnvError::Simulator(format!("the kitchen model has no {kind:?} named `{name}`: the asset folder is not gymnasium-robotics 1.4.2's")))
+    model.name_to_id(kind, name).ok_or_else(|| {
+        EnvError::Simulator(format!(
+            "the kitchen model has no {kind:?} named `{name}`: the asset folder is not gymnasium-robotics 1.4.2's"
+        ))
+    })
 }
 
 impl SceneIds {

@@ -91,14 +91,28 @@ impl fmt::Display for DatasetStats {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let (lo, med, mean, hi) = self.length_summary();
         writeln!(f, "dataset {}", self.name)?;
-        writeln!(f, "rows {}  episodes {}  terminals {}  timeouts {}", self.rows, self.lengths.len(), self.terminals, self.timeouts)?;
+        writeln!(
+            f,
+            "rows {}  episodes {}  terminals {}  timeouts {}",
+            self.rows,
+            self.lengths.len(),
+            self.terminals,
+            self.timeouts
+        )?;
         writeln!(f, "episode length: min {lo}  median {med}  mean {mean:.1}  max {hi}")?;
         let mut hist = BTreeMap::new();
         for &l in &self.lengths {
             *hist.entry(l / 50 * 50).or_insert(0usize) += 1;
         }
         for (b, c) in hist {
-            writeln!(f, "  {:>4}-{:<4} {:>5} {}", b, b + 49, c, "#".repeat((c * 60).div_ceil(self.lengths.len().max(1))))?;
+            writeln!(
+                f,
+                "  {:>4}-{:<4} {:>5} {}",
+                b,
+                b + 49,
+                c,
+                "#".repeat((c * 60).div_ceil(self.lengths.len().max(1)))
+            )?;
         }
         writeln!(f, "reward range [{}, {}]", self.reward_min, self.reward_max)?;
         writeln!(f, "episodes completing each task (on the noisy observations):")?;
@@ -137,7 +151,16 @@ mod tests {
         let mut acts = vec![0.0f32; 5 * ACTION_DIM];
         acts[0] = 0.5;
         acts[ACTION_DIM] = -0.5;
-        Dataset::new("tiny", obs, acts, vec![0.0, 1.0, 2.0, 0.0, 0.0], vec![false, false, true, false, true], vec![false; 5], vec![3, 5]).unwrap()
+        Dataset::new(
+            "tiny",
+            obs,
+            acts,
+            vec![0.0, 1.0, 2.0, 0.0, 0.0],
+            vec![false, false, true, false, true],
+            vec![false; 5],
+            vec![3, 5],
+        )
+        .unwrap()
     }
 
     #[test]

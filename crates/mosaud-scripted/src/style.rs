@@ -2,7 +2,7 @@
 //! pauses and action noise all come from the episode's seed, so data is diverse but the same
 //! seed always gives the same episode.
 
-use mosaud_env::rng::Xoshiro256;
+use mosaud_base::rng::{RandomStream, Xoshiro256};
 use nalgebra::Vector3;
 
 #[derive(Debug, Clone)]
@@ -34,7 +34,7 @@ impl Style {
 
     /// Uniform in [lo, hi).
     pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.rng.next_f64()
+        self.rng.uniform(lo, hi)
     }
 
     /// A waypoint offset with each coordinate uniform in ±`scale`·(style offset / 1 cm).
@@ -43,11 +43,9 @@ impl Style {
         Vector3::new(self.rng.next_signed() * s, self.rng.next_signed() * s, self.rng.next_signed() * s)
     }
 
-    /// Standard normal (Box–Muller).
+    /// Standard normal ([`RandomStream::normal`]).
     pub fn normal(&mut self) -> f64 {
-        let u1 = self.rng.next_f64().max(1e-300);
-        let u2 = self.rng.next_f64();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        self.rng.normal()
     }
 
     /// Idle steps to insert between subtasks (0 most of the time).

@@ -3,7 +3,7 @@
 //! and read back, then replayed in fresh envs: bit for bit with the stored seed, different
 //! with any other.
 
-use mosaud_core::Env;
+use mosaud_base::Env;
 use mosaud_data::{AGENT_OBS_DIM, Dataset, WriteOptions, read_dataset, write_d4rl};
 use mosaud_env::{KitchenConfig, KitchenEnv, KitchenTask, RewardMode, TaskSelection, TaskSetName, load_shared_model};
 use mosaud_scripted::episode::generator_env_config;
@@ -13,8 +13,16 @@ use mosaud_scripted::generate::{GenerateSpec, generate};
 /// rows (within the episode) whose observation `[..30]` is not bit-identical to the recorded
 /// one, and the rows whose reward differs (`None` when the env's targets are not the
 /// dataset's, so its rewards are not comparable).
-fn replay(env: &mut KitchenEnv, ds: &Dataset, span: std::ops::Range<usize>, seed: u64, compare_rewards: bool) -> (Vec<usize>, Vec<usize>) {
-    let same = |obs: &[f32], row: usize| obs.iter().zip(&ds.observation(row)[..AGENT_OBS_DIM]).all(|(a, b)| a.to_bits() == b.to_bits());
+fn replay(
+    env: &mut KitchenEnv,
+    ds: &Dataset,
+    span: std::ops::Range<usize>,
+    seed: u64,
+    compare_rewards: bool,
+) -> (Vec<usize>, Vec<usize>) {
+    let same = |obs: &[f32], row: usize| {
+        obs.iter().zip(&ds.observation(row)[..AGENT_OBS_DIM]).all(|(a, b)| a.to_bits() == b.to_bits())
+    };
     let first = env.reset(seed).unwrap();
     let (mut obs_diff, mut rew_diff) = (vec![], vec![]);
     if !same(&first, span.start) {
@@ -60,7 +68,13 @@ fn replay_from_the_noise_seed_reproduces_the_observations() {
         let mut env = KitchenEnv::with_model(model.clone(), config).unwrap();
         for (e, span) in ds.episodes().into_iter().enumerate() {
             let (obs_diff, rew_diff) = replay(&mut env, ds, span.clone(), seeds[e], compare_rewards);
-            assert!(obs_diff.is_empty(), "episode {e}: {} of {} observations differ, first at row {:?}", obs_diff.len(), span.len(), obs_diff.first());
+            assert!(
+                obs_diff.is_empty(),
+                "episode {e}: {} of {} observations differ, first at row {:?}",
+                obs_diff.len(),
+                span.len(),
+                obs_diff.first()
+            );
             assert!(rew_diff.is_empty(), "episode {e}: rewards differ at rows {rew_diff:?}");
         }
     }

@@ -2,21 +2,23 @@
 //!
 //! Layout of a checkpoint folder:
 //! - `weights-<step>.safetensors`: `model.<param>` (the VAE), `adam.m.<param>`,
-//!   `adam.v.<param>`, `adam.step`, and with `pretrain.ema_decay > 0` the weight average
-//!   `ema.<param>`;
+//!   `adam.v.<param>`, `adam.step`, with `pretrain.ema_decay > 0` the weight average
+//!   `ema.<param>`, and the state format version ([`mosaud_core::state`]);
 //! - `checkpoint.json`: [`CheckpointMeta`], naming the weights file and its SHA-256.
 //!
-//! Both are written atomically ([`mosaud_core::checkpoint`]); the JSON goes last and is the
+//! Both are written atomically ([`mosaud_core::atomic`]); the JSON goes last and is the
 //! commit point, so an interruption at any moment leaves the previous checkpoint readable.
 //! Older weight files are removed after the JSON is in place.
 
 use crate::config::{PretrainConfig, SkillsConfig};
-use crate::vae::{SkillVae, WeightsError};
-use mosaud_core::checkpoint::{atomic_write, load_tensors, save_tensors, sha256_file};
+use crate::vae::SkillVae;
 use mosaud_core::CheckpointError;
+use mosaud_core::atomic::atomic_write;
+use mosaud_core::checkpoint::sha256_file;
+use mosaud_core::state::{Checkpointable, StateReader, write_state};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use tch::{Device, Tensor};
+use tch::Device;
 
 /// Version tag of the layout above.
 pub const FORMAT: &str = "mosaud-skills/1";
@@ -48,17 +50,18 @@ pub enum SkillCheckpointError {
     Io(#[from] CheckpointError),
     #[error("{path}: {detail}")]
     Invalid { path: PathBuf, detail: String },
-    #[error("{path}: {source}")]
-    Weights { path: PathBuf, source: WeightsError },
 }
 
-/// Writes weights (+ optional extra tensors such as optimiser state) and then the metadata.
-pub fn write_checkpoint(dir: &Path, vae: &SkillVae, extra: Vec<(String, Tensor)>, mut meta: CheckpointMeta) -> Result<(), SkillCheckpointError> {
+/// Writes the components' state (`("model.", vae)` first, then e.g. the optimiser) and then
+/// the metadata.
+pub fn write_checkpoint(
+    dir: &Path,
+    components: &[(&str, &dyn Checkpointable)],
+    mut meta: CheckpointMeta,
+) -> Result<(), SkillCheckpointError> {
     let file = format!("weights-{:010}.safetensors", meta.step);
     let path = dir.join(&file);
-    let mut tensors: Vec<(String, Tensor)> = vae.named_tensors().into_iter().map(|(n, t)| (format!("model.{n}"), t)).collect();
-    tensors.extend(extra);
-    save_tensors(&path, &tensors)?;
+    write_state(&path, components, Vec::new())?;
     meta.format = FORMAT.into();
     meta.weights_file = file.clone();
     meta.weights_sha256 = sha256_file(&path)?;
@@ -83,22 +86,30 @@ pub fn read_meta(dir: &Path) -> Result<Option<CheckpointMeta>, SkillCheckpointEr
         return Ok(None);
     }
     let text = std::fs::read(&path).map_err(|source| CheckpointError::Read { path: path.clone(), source })?;
-    let meta: CheckpointMeta = serde_json::from_slice(&text)
-        .map_err(|e| SkillCheckpointError::Invalid { path: path.clone(), detail: format!("not a skill checkpoint: {e}") })?;
+    let meta: CheckpointMeta = serde_json::from_slice(&text).map_err(|e| SkillCheckpointError::Invalid {
+        path: path.clone(),
+        detail: format!("not a skill checkpoint: {e}"),
+    })?;
     if meta.format != FORMAT {
-        return Err(SkillCheckpointError::Invalid { path, detail: format!("format `{}`, this build reads `{FORMAT}`", meta.format) });
+        return Err(SkillCheckpointError::Invalid {
+            path,
+            detail: format!("format `{}`, this build reads `{FORMAT}`", meta.format),
+        });
     }
     Ok(Some(meta))
 }
 
-/// Loads every tensor of the checkpoint's weights file, after checking its SHA-256.
-pub fn read_tensors(dir: &Path, meta: &CheckpointMeta) -> Result<Vec<(String, Tensor)>, SkillCheckpointError> {
+/// Opens the checkpoint's weights file, after checking its SHA-256.
+pub fn open_weights(dir: &Path, meta: &CheckpointMeta) -> Result<StateReader, SkillCheckpointError> {
     let path = dir.join(&meta.weights_file);
     let sha = sha256_file(&path)?;
     if sha != meta.weights_sha256 {
-        return Err(SkillCheckpointError::Invalid { path, detail: "content does not match the SHA-256 in checkpoint.json (corrupted or replaced)".into() });
+        return Err(SkillCheckpointError::Invalid {
+            path,
+            detail: "content does not match the SHA-256 in checkpoint.json (corrupted or replaced)".into(),
+        });
     }
-    Ok(load_tensors(&path)?)
+    Ok(StateReader::open(&path)?)
 }
 
 /// The frozen skill model of a checkpoint folder, as the online phase uses it: the weight
@@ -108,10 +119,12 @@ pub fn load_skill_model(dir: &Path, device: Device) -> Result<(SkillVae, Checkpo
         path: dir.join(META_FILE),
         detail: "no checkpoint here (run `mosaud pretrain` first)".into(),
     })?;
-    meta.skills.validate().map_err(|e| SkillCheckpointError::Invalid { path: dir.join(META_FILE), detail: e.to_string() })?;
-    let tensors = read_tensors(dir, &meta)?;
+    meta.skills
+        .validate()
+        .map_err(|e| SkillCheckpointError::Invalid { path: dir.join(META_FILE), detail: e.to_string() })?;
+    let mut reader = open_weights(dir, &meta)?;
     let mut vae = SkillVae::new(&meta.skills, device);
     let prefix = if meta.pretrain.ema_decay > 0.0 { crate::trainer::EMA_PREFIX } else { "model." };
-    vae.load_named(&tensors, prefix).map_err(|source| SkillCheckpointError::Weights { path: dir.join(&meta.weights_file), source })?;
+    reader.scoped(prefix, |r| vae.load_state(r))?;
     Ok((vae, meta))
 }

@@ -3,8 +3,8 @@
 use crate::config::SkillsConfig;
 use crate::gru::BiGru;
 use mosaud_nn::{Init, Mlp, MlpConfig};
-use tch::nn::{self, Module, ModuleT};
 use tch::Tensor;
+use tch::nn::{self, Module, ModuleT};
 
 /// Per-step observation MLP (ReLU after every layer) → `[mlp(s_t) ‖ a_t]` → stacked
 /// bidirectional GRU → flatten over the H steps → one Dense to `[μ ‖ log-variance]`.
@@ -22,7 +22,8 @@ pub struct Encoder {
 impl Encoder {
     /// Builds the encoder of `c` (validated) under `path`.
     pub fn new(path: &nn::Path, c: &SkillsConfig) -> Self {
-        let (obs_dim, action_dim, horizon, skill_dim) = (c.obs_dim as i64, c.action_dim as i64, c.horizon as i64, c.skill_dim as i64);
+        let (obs_dim, action_dim, horizon, skill_dim) =
+            (c.obs_dim as i64, c.action_dim as i64, c.horizon as i64, c.skill_dim as i64);
         let (gru_hidden, gru_layers) = (c.gru_hidden, c.gru_layers);
         let (last, inner) = c.encoder_obs_hidden.split_last().expect("encoder needs at least one observation layer");
         let cfg = MlpConfig { activate_output: true, ..MlpConfig::relu(inner) };

@@ -2,8 +2,8 @@
 //! the skill decoder.
 
 use mosaud_nn::{Init, Mlp, MlpConfig};
-use tch::nn::{self, Module, ModuleT};
 use tch::Tensor;
+use tch::nn::{self, Module, ModuleT};
 
 /// `x [.., in]` → `(mean [.., out], log_std [.., out])`, log_std clipped to `[min, max]`.
 ///
@@ -20,7 +20,14 @@ pub struct GaussianMlp {
 }
 
 impl GaussianMlp {
-    pub fn new(path: &nn::Path, input: i64, hidden: &[i64], output: i64, head_scale: f64, log_std_clip: (f64, f64)) -> Self {
+    pub fn new(
+        path: &nn::Path,
+        input: i64,
+        hidden: &[i64],
+        output: i64,
+        head_scale: f64,
+        log_std_clip: (f64, f64),
+    ) -> Self {
         let (last, inner) = hidden.split_last().expect("GaussianMlp needs at least one hidden layer");
         let cfg = MlpConfig { activate_output: true, ..MlpConfig::relu(inner) };
         let trunk = Mlp::new(&(path / "trunk"), input, *last, &cfg, Init::XAVIER_UNIFORM, Init::XAVIER_UNIFORM);
@@ -34,7 +41,13 @@ impl GaussianMlp {
             }
             l
         };
-        Self { trunk, mean: head("mean"), log_std: head("log_std"), log_std_min: log_std_clip.0, log_std_max: log_std_clip.1 }
+        Self {
+            trunk,
+            mean: head("mean"),
+            log_std: head("log_std"),
+            log_std_min: log_std_clip.0,
+            log_std_max: log_std_clip.1,
+        }
     }
 
     pub fn forward(&self, x: &Tensor) -> (Tensor, Tensor) {

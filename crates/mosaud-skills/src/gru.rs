@@ -27,16 +27,15 @@
 //! Speed of the autograd path: each layer does its input projection for all T steps and both
 //! directions in one `bmm` (on the input and its time-reversed copy), then per step one
 //! batched `bmm` for both directions; the first step skips the recurrent matmul (h = 0).
-//! Slicing uses unbind/split/chunk, whose backward passes are single stack/cat ops (measured in
-//! torch eager on this machine: 172 ms vs 231 ms for `nn.GRU`'s forward+backward at B = 256,
-//! noisy shared machine, best of 8).
+//! Slicing uses unbind/split/chunk, whose backward passes are single stack/cat ops (faster than
+//! `nn.GRU`'s forward+backward in torch eager at B = 256; docs/log/).
 
 mod fused;
 
 pub use fused::GruTape;
 use mosaud_nn::Init;
 use std::cell::RefCell;
-use tch::{nn, Kind, Tensor};
+use tch::{Kind, Tensor, nn};
 
 /// One layer's parameters, both directions stacked on dim 0.
 #[derive(Debug)]
@@ -82,7 +81,11 @@ impl BiGru {
                     let mut wi = w_ih.get(d);
                     Init::LecunNormal.fill(&mut wi);
                     for g in 0..3 {
-                        let q = tch::nn::init::init(tch::nn::Init::Orthogonal { gain: 1.0 }, &[hidden, hidden], w_hh.device());
+                        let q = tch::nn::init::init(
+                            tch::nn::Init::Orthogonal { gain: 1.0 },
+                            &[hidden, hidden],
+                            w_hh.device(),
+                        );
                         w_hh.get(d).narrow(0, g * hidden, hidden).copy_(&q);
                     }
                 }
@@ -173,7 +176,8 @@ impl BiGru {
                 let w_hh = get("weight_hh", &[3 * hd, hd])?;
                 let b_ih = get("bias_ih", &[3 * hd])?;
                 let b_hh = get("bias_hh", &[3 * hd])?;
-                let folded = &b_ih + Tensor::cat(&[b_hh.narrow(0, 0, 2 * hd), Tensor::zeros([hd], (Kind::Float, b_hh.device()))], 0);
+                let folded = &b_ih
+                    + Tensor::cat(&[b_hh.narrow(0, 0, 2 * hd), Tensor::zeros([hd], (Kind::Float, b_hh.device()))], 0);
                 tch::no_grad(|| {
                     l.w_ih.get(d).copy_(&w_ih);
                     l.w_hh.get(d).copy_(&w_hh);
@@ -244,7 +248,9 @@ mod tests {
         // Autograd reference.
         let y_ref = g_ref.forward(&x);
         (&y_ref * &w).sum(Kind::Float).backward();
-        let params_of = |g: &BiGru| -> Vec<Tensor> { g.layers.iter().flat_map(|l| [&l.w_ih, &l.w_hh, &l.b_ih, &l.b_hn]).map(|p| p.shallow_clone()).collect() };
+        let params_of = |g: &BiGru| -> Vec<Tensor> {
+            g.layers.iter().flat_map(|l| [&l.w_ih, &l.w_hh, &l.b_ih, &l.b_hn]).map(|p| p.shallow_clone()).collect()
+        };
         let ref_grads: Vec<Tensor> = params_of(&g_ref).iter().map(|p| p.grad()).collect();
         let dx_ref = x.grad();
         let params = params_of(&g);

@@ -15,7 +15,7 @@
 //! weights SHA-256, the dataset fingerprint and the chunk/label config, so a second run
 //! loads instead of re-encoding.
 
-use crate::chunks::{chunk_starts, segments, ChunkData};
+use crate::chunks::{ChunkData, chunk_starts, segments};
 use crate::config::SkillsConfig;
 use crate::fingerprint::{dataset_fingerprint, text_fingerprint};
 use crate::vae::SkillVae;
@@ -48,7 +48,8 @@ pub fn label_dataset(vae: &SkillVae, ds: &Dataset) -> SkillBatch {
     let h = c.horizon as i64;
     let rows = idx.unsqueeze(1) + Tensor::arange(h, (Kind::Int64, device)).unsqueeze(0); // [M,H]
     let rewards_all = Tensor::from_slice(&ds.rewards).to_device(device);
-    let masks_all = Tensor::from_slice(&ds.terminals.iter().map(|&t| if t { 0.0f32 } else { 1.0 }).collect::<Vec<_>>()).to_device(device);
+    let masks_all = Tensor::from_slice(&ds.terminals.iter().map(|&t| if t { 0.0f32 } else { 1.0 }).collect::<Vec<_>>())
+        .to_device(device);
     let m = starts.len() as i64;
     let r = rewards_all.index_select(0, &rows.view([-1])).view([m, h]);
     let mk = masks_all.index_select(0, &rows.view([-1])).view([m, h]);
@@ -77,20 +78,37 @@ pub fn cache_path(cache_dir: &Path, weights_sha256: &str, ds: &Dataset, config: 
 
 /// Labels from the cache when present, otherwise computed and written there (atomically).
 /// Returns the labels and whether they came from the cache.
-pub fn labels_cached(vae: &SkillVae, weights_sha256: &str, ds: &Dataset, cache_dir: &Path) -> Result<(SkillBatch, bool), CheckpointError> {
+pub fn labels_cached(
+    vae: &SkillVae,
+    weights_sha256: &str,
+    ds: &Dataset,
+    cache_dir: &Path,
+) -> Result<(SkillBatch, bool), CheckpointError> {
     let path = cache_path(cache_dir, weights_sha256, ds, vae.config());
     let device = vae.device();
     if path.exists() {
         let mut t = load_tensors(&path)?;
         let mut take = |n: &str| take_tensor(&path, &mut t, n).map(|x| x.to_device(device));
-        let b = SkillBatch { obs: take("obs")?, skills: take("skills")?, rewards: take("rewards")?, masks: take("masks")?, next_obs: take("next_obs")? };
+        let b = SkillBatch {
+            obs: take("obs")?,
+            skills: take("skills")?,
+            rewards: take("rewards")?,
+            masks: take("masks")?,
+            next_obs: take("next_obs")?,
+        };
         return Ok((b, true));
     }
     let b = label_dataset(vae, ds);
-    let named = [("obs", &b.obs), ("skills", &b.skills), ("rewards", &b.rewards), ("masks", &b.masks), ("next_obs", &b.next_obs)]
-        .iter()
-        .map(|(n, t)| (n.to_string(), t.to_device(Device::Cpu)))
-        .collect::<Vec<_>>();
+    let named = [
+        ("obs", &b.obs),
+        ("skills", &b.skills),
+        ("rewards", &b.rewards),
+        ("masks", &b.masks),
+        ("next_obs", &b.next_obs),
+    ]
+    .iter()
+    .map(|(n, t)| (n.to_string(), t.to_device(Device::Cpu)))
+    .collect::<Vec<_>>();
     save_tensors(&path, &named)?;
     Ok((b, false))
 }

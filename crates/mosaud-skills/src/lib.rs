@@ -11,14 +11,18 @@
 //! - [`chunks`], [`sampler`]: which H-step windows are chunks (inside one episode by default;
 //!   the reference's boundary-crossing rule behind `skills.chunks.cross_episode_boundaries`)
 //!   and batch sampling without replacement.
-//! - [`trainer`], [`checkpoint`]: pretraining with validation, CSV output and exact resume.
+//! - [`trainer`], [`checkpoint`]: pretraining with validation, CSV output and exact resume
+//!   (the keys that may change on resume: [`mosaud_core::config::ResumeRules`] on each config),
+//!   or an in-memory training state for benchmarks.
 //! - [`labels`]: posterior-mean skill labels of every chunk for the online phase, cached.
 //! - [`cost`]: analytic FLOPs of a training step, for benchmark reports.
+//! - [`bench`]: the pretraining and labelling benchmark (`mosaud skills bench`).
 //! - [`synthetic`]: kitchen-shaped synthetic data for tests and benchmarks.
 //!
 //! Shapes: `obs [B,H,S]`, `actions [B,H,A]`, skills `[B,Z]`. Skills leave this crate in
 //! **tanh space** (`mosaud_core::tanh_space`); only the decoder sees raw latents.
 
+pub mod bench;
 pub mod checkpoint;
 pub mod chunks;
 pub mod config;
@@ -35,7 +39,7 @@ pub mod synthetic;
 pub mod trainer;
 pub mod vae;
 
-pub use checkpoint::{load_skill_model, CheckpointMeta};
+pub use checkpoint::{CheckpointMeta, load_skill_model};
 pub use config::{ChunkConfig, LabelConfig, Preset, PretrainConfig, SkillsConfig};
 pub use labels::{label_dataset, labels_cached};
 pub use trainer::{LogRow, PretrainError, Pretrainer};

@@ -1,31 +1,31 @@
 //! Batch sampling of chunk starts: uniform, without replacement within a batch.
 
-use mosaud_core::seed::splitmix64;
+use mosaud_core::rng::{RandomStream, SplitMix64};
 
-/// A SplitMix64 stream; the state is one `u64`, so it is trivially reseeded for exact resume.
+/// A SplitMix64 stream, reseeded per training step for exact resume.
 #[derive(Debug, Clone)]
 pub struct ChunkSampler {
-    state: u64,
+    rng: SplitMix64,
+}
+
+/// SplitMix64 starts `seed` one increment on: the stream the sampler has always drawn, so
+/// pretraining runs repeat across releases.
+fn stream(seed: u64) -> SplitMix64 {
+    SplitMix64::from_state(seed.wrapping_add(0x9E37_79B9_7F4A_7C15))
 }
 
 impl ChunkSampler {
     pub fn new(seed: u64) -> Self {
-        Self { state: seed }
+        Self { rng: stream(seed) }
     }
 
     /// Restarts the stream from `seed`.
     pub fn reseed(&mut self, seed: u64) {
-        self.state = seed;
+        self.rng = stream(seed);
     }
 
-    fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        splitmix64(self.state)
-    }
-
-    /// Uniform integer in `[0, n)` (Lemire's multiply-shift; bias < n / 2⁶⁴).
     fn below(&mut self, n: usize) -> usize {
-        ((u128::from(self.next_u64()) * n as u128) >> 64) as usize
+        self.rng.below(n)
     }
 
     /// `k` distinct indices into `0..n` (Floyd's algorithm), or `None` when `k > n`.

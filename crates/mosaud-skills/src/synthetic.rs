@@ -5,8 +5,8 @@
 //! the state leakily integrates the actions. So actions are predictable from (state, latent), which
 //! is what the VAE must discover, and chunks near a code switch are harder.
 
-use mosaud_core::seed::splitmix64;
-use mosaud_data::{Dataset, ACTION_DIM, FULL_OBS_DIM};
+use mosaud_core::rng::{RandomStream, Xoshiro256};
+use mosaud_data::{ACTION_DIM, Dataset, FULL_OBS_DIM};
 
 /// Shape of a synthetic dataset.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,26 +26,13 @@ impl Default for SyntheticSpec {
     }
 }
 
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 = splitmix64(self.0);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        // Box–Muller; 1 − u keeps the log finite.
-        let (u, v) = (1.0 - self.uniform(), self.uniform());
-        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-    }
-}
-
 /// Builds the dataset: episodes end with a `timeouts` flag and no terminals; the reward is
 /// the number of robot joints above 0.5 (0–9).
 pub fn synthetic_dataset(spec: &SyntheticSpec) -> Dataset {
-    let mut rng = Rng(spec.seed ^ 0x5EED);
+    let mut rng = Xoshiro256::seed_from_u64(spec.seed ^ 0x5EED);
     let n = spec.episodes * spec.episode_len;
-    let (mut obs, mut act, mut rew) = (Vec::with_capacity(n * FULL_OBS_DIM), Vec::with_capacity(n * ACTION_DIM), Vec::with_capacity(n));
+    let (mut obs, mut act, mut rew) =
+        (Vec::with_capacity(n * FULL_OBS_DIM), Vec::with_capacity(n * ACTION_DIM), Vec::with_capacity(n));
     let mut timeouts = vec![false; n];
     let mut ends = Vec::with_capacity(spec.episodes);
     for e in 0..spec.episodes {
@@ -81,5 +68,6 @@ pub fn synthetic_dataset(spec: &SyntheticSpec) -> Dataset {
         timeouts[(e + 1) * spec.episode_len - 1] = true;
         ends.push((e + 1) * spec.episode_len);
     }
-    Dataset::new("synthetic", obs, act, rew, vec![false; n], timeouts, ends).expect("synthetic data is valid by construction")
+    Dataset::new("synthetic", obs, act, rew, vec![false; n], timeouts, ends)
+        .expect("synthetic data is valid by construction")
 }

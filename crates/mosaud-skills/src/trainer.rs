@@ -11,22 +11,31 @@
 //! **Weight average.** With `pretrain.ema_decay > 0` a second copy of the model follows the
 //! trained one by Polyak averaging after every step; validation scores the average, and it is
 //! saved (`ema.<param>`) and resumed with the rest.
+//!
+//! **Which keys may change on resume** is declared beside each config struct
+//! (`impl ResumeRules for PretrainConfig` / `SkillsConfig`); any other difference refuses the
+//! resume and names the keys. The folder-bound half (open, resume, CSV, checkpoints, the
+//! loop, warm starts) is in `run_dir`; [`Pretrainer::in_memory`] builds the same state
+//! without a folder.
 
-use crate::checkpoint::{read_meta, read_tensors, write_checkpoint, CheckpointMeta, SkillCheckpointError};
-use crate::chunks::{chunk_starts, segments, ChunkData};
+use crate::checkpoint::SkillCheckpointError;
+use crate::chunks::{ChunkData, chunk_starts, segments};
 use crate::config::{InvalidField, PretrainConfig, SkillsConfig};
 use crate::device::parse_device;
 use crate::fingerprint::dataset_fingerprint;
 use crate::sampler::ChunkSampler;
 use crate::vae::SkillVae;
-use mosaud_core::seed::{derive_seed, seed_torch, splitmix64};
 use mosaud_core::CheckpointError;
+use mosaud_core::seed::{derive_seed, splitmix64};
+use mosaud_core::state::copy_state;
+use mosaud_core::torch_setup::seed_torch;
 use mosaud_data::Dataset;
-use mosaud_nn::{polyak_update, Adam, AdamStateError};
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use mosaud_nn::{Adam, polyak_update};
+use std::path::PathBuf;
 use std::time::Instant;
 use tch::{Device, Kind, Tensor};
+
+mod run_dir;
 
 /// Name of the metrics file in `out_dir`.
 pub const METRICS_FILE: &str = "metrics.csv";
@@ -46,13 +55,19 @@ pub enum PretrainError {
     Io(#[from] CheckpointError),
     #[error("{path}: {source}")]
     File { path: PathBuf, source: std::io::Error },
-    #[error("{path}: optimiser state: {source}")]
-    Adam { path: PathBuf, source: AdamStateError },
     #[error("dataset `{name}`: {detail}")]
     Data { name: String, detail: String },
-    #[error("cannot resume from {path}: {detail}. Fix: use another `pretrain.out_dir`, or delete that folder to start over")]
+    #[error(
+        "cannot resume from {path}: {detail}. Fix: use another `pretrain.out_dir`, or delete that folder to start over"
+    )]
     Mismatch { path: PathBuf, detail: String },
-    #[error("cannot start from the checkpoint {path}: {detail}. Fix: give a checkpoint folder written by `mosaud pretrain` (`<out_dir>/checkpoint`) with the same `[skills]` config")]
+    #[error(
+        "this pretraining state was built with `Pretrainer::in_memory` and has no output folder, so it cannot {what}. Fix: build it with `Pretrainer::open`, which binds it to `pretrain.out_dir`"
+    )]
+    InMemory { what: &'static str },
+    #[error(
+        "cannot start from the checkpoint {path}: {detail}. Fix: give a checkpoint folder written by `mosaud pretrain` (`<out_dir>/checkpoint`) with the same `[skills]` config"
+    )]
     WarmStart { path: PathBuf, detail: String },
 }
 
@@ -68,7 +83,8 @@ pub struct LogRow {
     pub elapsed_s: f64,
 }
 
-/// A pretraining run bound to its output folder.
+/// A pretraining run: bound to its output folder ([`Pretrainer::open`]) or held in memory
+/// only ([`Pretrainer::in_memory`]).
 pub struct Pretrainer {
     skills: SkillsConfig,
     cfg: PretrainConfig,
@@ -87,6 +103,8 @@ pub struct Pretrainer {
     window_n: u64,
     started: Instant,
     elapsed_before: f64,
+    /// Bound to `out_dir` (from [`Pretrainer::open`]); `false` for [`Pretrainer::in_memory`].
+    persistent: bool,
 }
 
 impl std::fmt::Debug for Pretrainer {
@@ -117,16 +135,24 @@ fn split_spans(n: usize, fraction: f64, seed: u64) -> Vec<bool> {
 }
 
 impl Pretrainer {
-    /// Opens the run in `pretrain.out_dir`: resumes from its checkpoint when there is one
-    /// (it must come from the same configs and dataset), otherwise initialises from the seed.
-    pub fn open(ds: &Dataset, skills: &SkillsConfig, cfg: &PretrainConfig) -> Result<Self, PretrainError> {
+    /// The training state for `cfg` at step 0, initialised from `pretrain.seed`; touches no
+    /// file. `persistent`: whether it will be bound to `pretrain.out_dir` ([`Self::open`]).
+    fn build(
+        ds: &Dataset,
+        skills: &SkillsConfig,
+        cfg: &PretrainConfig,
+        persistent: bool,
+    ) -> Result<Self, PretrainError> {
         skills.validate()?;
         cfg.validate()?;
-        let device = parse_device(&cfg.device).map_err(|m| InvalidField { field: "pretrain.device".into(), message: m })?;
+        let device =
+            parse_device(&cfg.device).map_err(|m| InvalidField { field: "pretrain.device".into(), message: m })?;
         let data_err = |detail: String| PretrainError::Data { name: ds.name.clone(), detail };
         let spans = segments(ds, &skills.chunks);
         let is_val = split_spans(spans.len(), cfg.val_fraction, cfg.seed);
-        let pick = |val: bool| spans.iter().zip(&is_val).filter(|(_, v)| **v == val).map(|(s, _)| s.clone()).collect::<Vec<_>>();
+        let pick = |val: bool| {
+            spans.iter().zip(&is_val).filter(|(_, v)| **v == val).map(|(s, _)| s.clone()).collect::<Vec<_>>()
+        };
         let train_starts = chunk_starts(&pick(false), skills.horizon, false);
         let mut val_starts = chunk_starts(&pick(true), skills.horizon, false);
         if val_starts.len() > cfg.max_val_chunks {
@@ -151,10 +177,10 @@ impl Pretrainer {
         // which the first step reseeds anyway.
         let ema = (cfg.ema_decay > 0.0).then(|| {
             let mut avg = SkillVae::new(skills, device);
-            avg.load_named(&vae.named_tensors(), "").expect("same constructor, same names");
+            copy_state(&vae, &mut avg).expect("same constructor, same names");
             avg
         });
-        let mut run = Self {
+        Ok(Self {
             skills: skills.clone(),
             cfg: cfg.clone(),
             vae,
@@ -171,102 +197,18 @@ impl Pretrainer {
             window_n: 0,
             started: Instant::now(),
             elapsed_before: 0.0,
-        };
-        let dir = run.checkpoint_dir();
-        match read_meta(&dir)? {
-            Some(meta) => run.resume(&dir, meta)?,
-            None => run.start_csv()?,
-        }
-        Ok(run)
+            persistent,
+        })
     }
 
-    fn checkpoint_dir(&self) -> PathBuf {
-        self.cfg.out_dir.join(CHECKPOINT_DIR)
-    }
-
-    fn csv_path(&self) -> PathBuf {
-        self.cfg.out_dir.join(METRICS_FILE)
-    }
-
-    fn resume(&mut self, dir: &Path, meta: CheckpointMeta) -> Result<(), PretrainError> {
-        let mismatch = |detail: String| PretrainError::Mismatch { path: dir.to_path_buf(), detail };
-        if !meta.skills.same_model(&self.skills) {
-            return Err(mismatch("it was trained with a different `[skills]` config".into()));
-        }
-        // Steps and intervals may change between sessions (e.g. extend a run); the rest may not.
-        let comparable = |c: &PretrainConfig| PretrainConfig { steps: 0, log_every: 0, out_dir: PathBuf::new(), dataset: PathBuf::new(), threads: 0, flush_subnormals: true, ..c.clone() };
-        if comparable(&meta.pretrain) != comparable(&self.cfg) {
-            return Err(mismatch("it was trained with a different `[pretrain]` config (only steps, log_every, threads, flush_subnormals, dataset path and out_dir may change)".into()));
-        }
-        if meta.dataset_fingerprint != self.dataset_fp {
-            return Err(mismatch(format!("it was trained on other data (dataset fingerprint {} ≠ {})", &meta.dataset_fingerprint[..12], &self.dataset_fp[..12])));
-        }
-        self.load_weights_and_moments(dir, &meta)?;
-        self.step = meta.step;
-        // Keep the CSV consistent with the checkpoint: rows after it are redone.
-        let csv = self.csv_path();
-        let kept: Vec<String> = match std::fs::read_to_string(&csv) {
-            Ok(text) => text
-                .lines()
-                .skip(1)
-                .filter(|l| l.split(',').next().and_then(|s| s.parse::<u64>().ok()).is_some_and(|s| s <= meta.step))
-                .map(str::to_string)
-                .collect(),
-            Err(_) => Vec::new(),
-        };
-        self.elapsed_before = kept.last().and_then(|l| l.rsplit(',').next()?.parse().ok()).unwrap_or(0.0);
-        let mut text = format!("{CSV_HEADER}\n");
-        for l in kept {
-            text.push_str(&l);
-            text.push('\n');
-        }
-        mosaud_core::checkpoint::atomic_write(&csv, text.as_bytes())?;
-        tracing::info!(step = self.step, checkpoint = %dir.display(), "resumed pretraining");
-        Ok(())
-    }
-
-    fn start_csv(&mut self) -> Result<(), PretrainError> {
-        mosaud_core::checkpoint::atomic_write(&self.csv_path(), format!("{CSV_HEADER}\n").as_bytes())?;
-        // The untrained model's validation terms start the curve.
-        let (val_nll, val_kl) = self.validate();
-        let nan = f64::NAN;
-        self.append_row(&LogRow { step: 0, train_loss: nan, train_nll: nan, train_kl: nan, val_nll, val_kl, elapsed_s: 0.0 })
-    }
-
-    fn append_row(&self, r: &LogRow) -> Result<(), PretrainError> {
-        let path = self.csv_path();
-        let io = |source| PretrainError::File { path: path.clone(), source };
-        let mut f = std::fs::OpenOptions::new().append(true).open(&path).map_err(io)?;
-        writeln!(f, "{},{},{},{},{},{},{:.3}", r.step, r.train_loss, r.train_nll, r.train_kl, r.val_nll, r.val_kl, r.elapsed_s).map_err(io)?;
-        Ok(())
-    }
-
-    /// Copies the weights and Adam moments of the checkpoint in `dir` into this run (and, when
-    /// this run keeps a weight average, the checkpoint's average or else its weights), keeping
-    /// its step counter, RNG streams and config: benchmarks use it to time steps on trained
-    /// values (whose subnormals cost time that fresh weights do not show). Not a resume.
-    pub fn warm_start(&mut self, dir: &Path) -> Result<(), PretrainError> {
-        let refuse = |detail: &str| PretrainError::WarmStart { path: dir.to_path_buf(), detail: detail.into() };
-        let meta = read_meta(dir)?.ok_or_else(|| refuse("no checkpoint.json there"))?;
-        if !meta.skills.same_model(&self.skills) {
-            return Err(refuse("it was trained with a different `[skills]` config"));
-        }
-        self.load_weights_and_moments(dir, &meta)
-    }
-
-    /// The model weights and Adam moments of the checkpoint `meta` in `dir`.
-    fn load_weights_and_moments(&mut self, dir: &Path, meta: &CheckpointMeta) -> Result<(), PretrainError> {
-        let tensors = read_tensors(dir, meta)?;
-        let wpath = dir.join(&meta.weights_file);
-        self.vae.load_named(&tensors, "model.").map_err(|source| SkillCheckpointError::Weights { path: wpath.clone(), source })?;
-        self.opt.load_state(&tensors, "adam.").map_err(|source| PretrainError::Adam { path: wpath.clone(), source })?;
-        if let Some(avg) = self.ema.as_mut() {
-            // A checkpoint written without an average (warm start only: resume insists on the
-            // same `ema_decay`) starts it at the loaded weights.
-            let prefix = if tensors.iter().any(|(n, _)| n.starts_with(EMA_PREFIX)) { EMA_PREFIX } else { "model." };
-            avg.load_named(&tensors, prefix).map_err(|source| SkillCheckpointError::Weights { path: wpath, source })?;
-        }
-        Ok(())
+    /// A training state held in memory only, for benchmarks and experiments: the state
+    /// [`Self::open`] starts a fresh run with (same seeds, same batches, same steps), but
+    /// `pretrain.out_dir` is neither read nor written: no resume, no `metrics.csv`, no
+    /// checkpoint ([`Self::run`] and [`Self::save_checkpoint`] refuse). Step it with
+    /// [`Self::train_step`]; `pretrain.steps` and `log_every` play no part, and
+    /// `checkpoint_every` still sets the steps where the RNG streams are reseeded.
+    pub fn in_memory(ds: &Dataset, skills: &SkillsConfig, cfg: &PretrainConfig) -> Result<Self, PretrainError> {
+        Self::build(ds, skills, cfg, false)
     }
 
     /// Adam steps done so far.
@@ -344,67 +286,6 @@ impl Pretrainer {
         }
         let n = self.val_starts.len() as f64;
         (nll / n, kl / n)
-    }
-
-    /// Writes the resumable checkpoint for the current step.
-    pub fn save_checkpoint(&self) -> Result<(), PretrainError> {
-        let meta = CheckpointMeta {
-            format: String::new(),
-            step: self.step,
-            weights_file: String::new(),
-            weights_sha256: String::new(),
-            skills: self.skills.clone(),
-            pretrain: self.cfg.clone(),
-            dataset_fingerprint: self.dataset_fp.clone(),
-            dataset_name: self.dataset_name.clone(),
-        };
-        let mut extra = self.opt.state_tensors("adam.");
-        if let Some(avg) = &self.ema {
-            extra.extend(avg.named_tensors().into_iter().map(|(n, t)| (format!("{EMA_PREFIX}{n}"), t)));
-        }
-        write_checkpoint(&self.checkpoint_dir(), &self.vae, extra, meta)?;
-        Ok(())
-    }
-
-    /// Trains until `pretrain.steps` or `stop_at` (whichever comes first; `stop_at` simulates an
-    /// interruption in tests). Logs every `log_every` steps, checkpoints every
-    /// `checkpoint_every` steps and at `pretrain.steps`. `on_step` sees every finished step.
-    pub fn run(&mut self, stop_at: Option<u64>, on_step: &mut dyn FnMut(u64, Option<&LogRow>)) -> Result<Vec<LogRow>, PretrainError> {
-        let end = stop_at.map_or(self.cfg.steps, |s| s.min(self.cfg.steps));
-        let mut rows = Vec::new();
-        while self.step < end {
-            let (loss, nll, kl) = self.train_step();
-            self.window[0] += loss;
-            self.window[1] += nll;
-            self.window[2] += kl;
-            self.window_n += 1;
-            let mut row = None;
-            let last = self.step == self.cfg.steps;
-            if self.step.is_multiple_of(self.cfg.log_every) || last {
-                let n = self.window_n as f64;
-                let (val_nll, val_kl) = self.validate();
-                let r = LogRow {
-                    step: self.step,
-                    train_loss: self.window[0] / n,
-                    train_nll: self.window[1] / n,
-                    train_kl: self.window[2] / n,
-                    val_nll,
-                    val_kl,
-                    elapsed_s: self.elapsed_before + self.started.elapsed().as_secs_f64(),
-                };
-                self.window = [0.0; 3];
-                self.window_n = 0;
-                tracing::info!(step = r.step, train_loss = r.train_loss, train_nll = r.train_nll, train_kl = r.train_kl, val_nll = r.val_nll, val_kl = r.val_kl, "pretrain");
-                self.append_row(&r)?;
-                rows.push(r);
-                row = rows.last();
-            }
-            if self.step.is_multiple_of(self.cfg.checkpoint_every) || last {
-                self.save_checkpoint()?;
-            }
-            on_step(self.step, row);
-        }
-        Ok(rows)
     }
 }
 

@@ -4,10 +4,10 @@ use crate::config::SkillsConfig;
 use crate::encoder::Encoder;
 use crate::gaussian::{kl, log_prob};
 use crate::gaussian_mlp::GaussianMlp;
+use mosaud_core::state::{Checkpointable, StateReader};
 use mosaud_core::tanh_space::{from_tanh, to_tanh};
-use mosaud_core::SkillModel;
-use std::collections::HashMap;
-use tch::{nn, Device, Kind, Tensor};
+use mosaud_core::{CheckpointError, SkillModel};
+use tch::{Device, Kind, Tensor, nn};
 
 /// The three networks, with their parameters in one `VarStore` under `encoder.`, `prior.`
 /// and `decoder.`.
@@ -32,15 +32,6 @@ pub struct VaeLoss {
     pub nll: Tensor,
     /// mean over B of Σ_d KL(q(z|chunk) ‖ p(z|s_0)).
     pub kl: Tensor,
-}
-
-/// Tensors that do not fit the model, named.
-#[derive(Debug, thiserror::Error)]
-pub enum WeightsError {
-    #[error("weights lack tensor `{0}`")]
-    Missing(String),
-    #[error("weight `{name}` has shape {got:?}, the model expects {want:?} (config mismatch?)")]
-    Shape { name: String, got: Vec<i64>, want: Vec<i64> },
 }
 
 impl SkillVae {
@@ -173,27 +164,23 @@ impl SkillVae {
         v
     }
 
-    /// Copies weights in by name; `prefix` is stripped from the given names first.
-    pub fn load_named(&mut self, tensors: &[(String, Tensor)], prefix: &str) -> Result<(), WeightsError> {
-        let given: HashMap<&str, &Tensor> =
-            tensors.iter().filter_map(|(n, t)| n.strip_prefix(prefix).map(|n| (n, t))).collect();
-        let mut vars = self.vs.variables();
-        let mut names: Vec<String> = vars.keys().cloned().collect();
-        names.sort();
-        for name in names {
-            let dst = vars.get_mut(&name).expect("name from the same map");
-            let src = given.get(name.as_str()).ok_or_else(|| WeightsError::Missing(format!("{prefix}{name}")))?;
-            if src.size() != dst.size() {
-                return Err(WeightsError::Shape { name: format!("{prefix}{name}"), got: src.size(), want: dst.size() });
-            }
-            tch::no_grad(|| dst.copy_(&src.to_kind(Kind::Float).to_device(dst.device())));
-        }
-        Ok(())
-    }
-
     /// Mutable access to the encoder's GRU (golden tests load torch weights into it).
     pub fn gru_mut(&mut self) -> &mut crate::gru::BiGru {
         &mut self.encoder.gru
+    }
+}
+
+/// Every parameter by its `VarStore` name (sorted).
+impl Checkpointable for SkillVae {
+    fn state_tensors(&self) -> Vec<(String, Tensor)> {
+        self.named_tensors()
+    }
+
+    fn load_state(&mut self, reader: &mut StateReader) -> Result<(), CheckpointError> {
+        let mut vars = self.vs.variables();
+        let mut pairs: Vec<(&str, &mut Tensor)> = vars.iter_mut().map(|(n, t)| (n.as_str(), t)).collect();
+        pairs.sort_by(|a, b| a.0.cmp(b.0));
+        reader.copy_all(&mut pairs)
     }
 }
 
@@ -233,7 +220,13 @@ mod tests {
     use super::*;
 
     fn small() -> SkillsConfig {
-        SkillsConfig { encoder_obs_hidden: vec![16, 16], gru_hidden: 8, prior_hidden: vec![16, 16], decoder_hidden: vec![16, 16], ..Default::default() }
+        SkillsConfig {
+            encoder_obs_hidden: vec![16, 16],
+            gru_hidden: 8,
+            prior_hidden: vec![16, 16],
+            decoder_hidden: vec![16, 16],
+            ..Default::default()
+        }
     }
 
     #[test]
@@ -259,13 +252,20 @@ mod tests {
         tch::manual_seed(1);
         let a = SkillVae::new(&small(), Device::Cpu);
         let mut b = SkillVae::new(&small(), Device::Cpu);
-        let named: Vec<(String, Tensor)> = a.named_tensors().into_iter().map(|(n, t)| (format!("model.{n}"), t)).collect();
-        b.load_named(&named, "model.").unwrap();
+        let named = || -> Vec<(String, Tensor)> {
+            a.named_tensors().into_iter().map(|(n, t)| (format!("model.{n}"), t)).collect()
+        };
+        let path = std::path::Path::new("w.safetensors");
+        StateReader::new(path, named()).scoped("model.", |r| b.load_state(r)).unwrap();
         for ((_, x), (_, y)) in a.named_tensors().iter().zip(b.named_tensors().iter()) {
             assert!(x.equal(y));
         }
-        let e = b.load_named(&named[1..], "model.").unwrap_err().to_string();
-        assert!(e.contains(&named[0].0), "{e}");
+        let first = named()[0].0.clone();
+        let e = StateReader::new(path, named().into_iter().skip(1).collect())
+            .scoped("model.", |r| b.load_state(r))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(&first) && e.contains("w.safetensors"), "{e}");
     }
 
     #[test]
@@ -275,8 +275,7 @@ mod tests {
         let cfg = small();
         let mut fused = SkillVae::new(&cfg, Device::Cpu);
         let mut plain = SkillVae::new(&cfg, Device::Cpu);
-        let named: Vec<(String, Tensor)> = fused.named_tensors().into_iter().map(|(n, t)| (n, t.detach().copy())).collect();
-        plain.load_named(&named, "").unwrap();
+        mosaud_core::state::copy_state(&fused, &mut plain).unwrap();
         fused.set_fused_gru(true);
         plain.set_fused_gru(false);
         let obs = Tensor::randn([6, 4, 30], (Kind::Float, Device::Cpu));

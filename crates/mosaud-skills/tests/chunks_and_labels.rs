@@ -1,10 +1,10 @@
 //! Chunk rule, batch gathering and skill labels on hand-made datasets.
 
-use mosaud_data::{Dataset, ACTION_DIM, FULL_OBS_DIM};
-use mosaud_skills::chunks::{chunk_starts, segments, ChunkData};
+use mosaud_data::{ACTION_DIM, Dataset, FULL_OBS_DIM};
+use mosaud_skills::chunks::{ChunkData, chunk_starts, segments};
 use mosaud_skills::labels::{label_starts, labels_cached};
 use mosaud_skills::sampler::ChunkSampler;
-use mosaud_skills::{label_dataset, ChunkConfig, SkillVae, SkillsConfig};
+use mosaud_skills::{ChunkConfig, SkillVae, SkillsConfig, label_dataset};
 use tch::{Device, Kind, Tensor};
 
 /// Episodes of the given lengths; observation `[i][0] = i`, `[i][1] = episode`, so gathered
@@ -82,7 +82,13 @@ fn reference_switch_crosses_terminals_but_not_timeouts() {
 }
 
 fn small_config() -> SkillsConfig {
-    SkillsConfig { encoder_obs_hidden: vec![16, 16], gru_hidden: 8, prior_hidden: vec![16, 16], decoder_hidden: vec![16, 16], ..Default::default() }
+    SkillsConfig {
+        encoder_obs_hidden: vec![16, 16],
+        gru_hidden: 8,
+        prior_hidden: vec![16, 16],
+        decoder_hidden: vec![16, 16],
+        ..Default::default()
+    }
 }
 
 #[test]

@@ -1,15 +1,21 @@
 //! Pretraining on a small synthetic dataset lowers the held-out loss; a learning-rate schedule
 //! reaches the optimiser.
 
-use mosaud_skills::synthetic::{synthetic_dataset, SyntheticSpec};
-use mosaud_skills::trainer::METRICS_FILE;
 use mosaud_nn::{LrSchedule, LrScheduleKind};
+use mosaud_skills::synthetic::{SyntheticSpec, synthetic_dataset};
+use mosaud_skills::trainer::METRICS_FILE;
 use mosaud_skills::{PretrainConfig, Pretrainer, SkillsConfig};
 
 #[test]
 fn validation_loss_drops_and_the_csv_records_it() {
     let ds = synthetic_dataset(&SyntheticSpec { episodes: 40, episode_len: 50, code_len: 8, noise: 0.3, seed: 3 });
-    let skills = SkillsConfig { encoder_obs_hidden: vec![64, 64], gru_hidden: 32, prior_hidden: vec![64, 64], decoder_hidden: vec![64, 64], ..Default::default() };
+    let skills = SkillsConfig {
+        encoder_obs_hidden: vec![64, 64],
+        gru_hidden: 32,
+        prior_hidden: vec![64, 64],
+        decoder_hidden: vec![64, 64],
+        ..Default::default()
+    };
     let dir = tempfile::tempdir().unwrap();
     let mut cfg = PretrainConfig {
         out_dir: dir.path().to_path_buf(),
@@ -41,7 +47,13 @@ fn validation_loss_drops_and_the_csv_records_it() {
 #[test]
 fn a_schedule_down_to_zero_freezes_the_weights_after_its_window() {
     let ds = synthetic_dataset(&SyntheticSpec { episodes: 8, episode_len: 40, ..Default::default() });
-    let skills = SkillsConfig { encoder_obs_hidden: vec![16], gru_hidden: 8, prior_hidden: vec![16], decoder_hidden: vec![16], ..Default::default() };
+    let skills = SkillsConfig {
+        encoder_obs_hidden: vec![16],
+        gru_hidden: 8,
+        prior_hidden: vec![16],
+        decoder_hidden: vec![16],
+        ..Default::default()
+    };
     let dir = tempfile::tempdir().unwrap();
     let cfg = PretrainConfig {
         out_dir: dir.path().to_path_buf(),

@@ -3,18 +3,24 @@
 //! whose factor must follow the global step across the restart). Its own test binary: one torch thread, and no
 //! other test touching torch's global RNG meanwhile.
 
-use mosaud_skills::checkpoint::{read_meta, read_tensors};
-use mosaud_skills::synthetic::{synthetic_dataset, SyntheticSpec};
-use mosaud_skills::trainer::CHECKPOINT_DIR;
 use mosaud_nn::{LrSchedule, LrScheduleKind};
-use mosaud_skills::{load_skill_model, PretrainConfig, Pretrainer, SkillsConfig};
+use mosaud_skills::checkpoint::{open_weights, read_meta};
+use mosaud_skills::synthetic::{SyntheticSpec, synthetic_dataset};
+use mosaud_skills::trainer::CHECKPOINT_DIR;
+use mosaud_skills::{PretrainConfig, Pretrainer, SkillsConfig, load_skill_model};
 use tch::Device;
 
 #[test]
 fn resume_equals_uninterrupted() {
     tch::set_num_threads(1);
     let ds = synthetic_dataset(&SyntheticSpec { episodes: 6, episode_len: 60, ..Default::default() });
-    let skills = SkillsConfig { encoder_obs_hidden: vec![32, 32], gru_hidden: 16, prior_hidden: vec![32, 32], decoder_hidden: vec![32, 32], ..Default::default() };
+    let skills = SkillsConfig {
+        encoder_obs_hidden: vec![32, 32],
+        gru_hidden: 16,
+        prior_hidden: vec![32, 32],
+        decoder_hidden: vec![32, 32],
+        ..Default::default()
+    };
     let cfg = |dir: &std::path::Path| PretrainConfig {
         out_dir: dir.to_path_buf(),
         steps: 25,
@@ -43,8 +49,7 @@ fn resume_equals_uninterrupted() {
     let load = |dir: &std::path::Path| {
         let d = dir.join(CHECKPOINT_DIR);
         let meta = read_meta(&d).unwrap().unwrap();
-        let mut t = read_tensors(&d, &meta).unwrap();
-        t.sort_by(|x, y| x.0.cmp(&y.0));
+        let t = open_weights(&d, &meta).unwrap().into_tensors();
         (meta, t)
     };
     let ((ma, ta), (mb, tb)) = (load(a.path()), load(b.path()));

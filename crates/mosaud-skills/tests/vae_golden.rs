@@ -13,7 +13,13 @@ fn fixture() -> HashMap<String, Tensor> {
 }
 
 fn config() -> SkillsConfig {
-    SkillsConfig { encoder_obs_hidden: vec![16, 16], gru_hidden: 12, prior_hidden: vec![16, 16], decoder_hidden: vec![16, 16], ..Default::default() }
+    SkillsConfig {
+        encoder_obs_hidden: vec![16, 16],
+        gru_hidden: 12,
+        prior_hidden: vec![16, 16],
+        decoder_hidden: vec![16, 16],
+        ..Default::default()
+    }
 }
 
 /// The model with the fixture's weights (MLPs by name, the GRU through `load_torch`).
@@ -72,6 +78,11 @@ fn forward_loss_and_gradients_match_torch() {
     let vars = vae.var_store().variables();
     assert_close("∂loss/∂proj.weight", &vars["encoder.proj.weight"].grad(), &f["grad.encoder.proj.weight"], 1e-5);
     assert_close("∂loss/∂proj.bias", &vars["encoder.proj.bias"].grad(), &f["grad.encoder.proj.bias"], 1e-5);
-    assert_close("∂loss/∂weight_hh_l0_reverse", &vars["encoder.gru.l0.w_hh"].grad().get(1), &f["grad.gru.weight_hh_l0_reverse"], 1e-5);
+    assert_close(
+        "∂loss/∂weight_hh_l0_reverse",
+        &vars["encoder.gru.l0.w_hh"].grad().get(1),
+        &f["grad.gru.weight_hh_l0_reverse"],
+        1e-5,
+    );
     assert_close("∂loss/∂weight_ih_l1", &vars["encoder.gru.l1.w_ih"].grad().get(0), &f["grad.gru.weight_ih_l1"], 1e-5);
 }

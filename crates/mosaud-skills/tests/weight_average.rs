@@ -2,20 +2,35 @@
 //! in the checkpoint and hands it on through `load_skill_model`; with the default 0 nothing of
 //! that exists and the trained weights are the model.
 
-use mosaud_skills::checkpoint::{read_meta, read_tensors};
-use mosaud_skills::synthetic::{synthetic_dataset, SyntheticSpec};
+use mosaud_skills::checkpoint::{open_weights, read_meta};
+use mosaud_skills::synthetic::{SyntheticSpec, synthetic_dataset};
 use mosaud_skills::trainer::{CHECKPOINT_DIR, EMA_PREFIX};
-use mosaud_skills::{load_skill_model, PretrainConfig, Pretrainer, SkillsConfig};
+use mosaud_skills::{PretrainConfig, Pretrainer, SkillsConfig, load_skill_model};
 use tch::{Device, Kind, Tensor};
 
 fn small() -> (mosaud_data::Dataset, SkillsConfig) {
     let ds = synthetic_dataset(&SyntheticSpec { episodes: 8, episode_len: 40, ..Default::default() });
-    let skills = SkillsConfig { encoder_obs_hidden: vec![16], gru_hidden: 8, prior_hidden: vec![16], decoder_hidden: vec![16], ..Default::default() };
+    let skills = SkillsConfig {
+        encoder_obs_hidden: vec![16],
+        gru_hidden: 8,
+        prior_hidden: vec![16],
+        decoder_hidden: vec![16],
+        ..Default::default()
+    };
     (ds, skills)
 }
 
 fn cfg(dir: &std::path::Path, ema_decay: f64) -> PretrainConfig {
-    PretrainConfig { out_dir: dir.to_path_buf(), steps: 12, batch_size: 16, log_every: 6, checkpoint_every: 12, val_fraction: 0.2, ema_decay, ..Default::default() }
+    PretrainConfig {
+        out_dir: dir.to_path_buf(),
+        steps: 12,
+        batch_size: 16,
+        log_every: 6,
+        checkpoint_every: 12,
+        val_fraction: 0.2,
+        ema_decay,
+        ..Default::default()
+    }
 }
 
 fn as_f64(ts: Vec<(String, Tensor)>) -> Vec<(String, Tensor)> {
@@ -42,16 +57,23 @@ fn the_average_follows_the_formula_and_is_the_model_handed_on() {
         assert!(err < 1e-6, "`{name}`: average off by {err}");
     }
     let trained = as_f64(run.vae().named_tensors());
-    assert!(got.iter().zip(&trained).any(|((_, g), (_, w))| !g.allclose(w, 1e-7, 1e-9, false)), "the average differs from the last iterate");
+    assert!(
+        got.iter().zip(&trained).any(|((_, g), (_, w))| !g.allclose(w, 1e-7, 1e-9, false)),
+        "the average differs from the last iterate"
+    );
 
     // Validation scores the average; the checkpoint stores it; the loader hands it on.
     run.save_checkpoint().unwrap();
     let dir_c = dir.path().join(CHECKPOINT_DIR);
     let meta = read_meta(&dir_c).unwrap().unwrap();
-    let stored = read_tensors(&dir_c, &meta).unwrap();
+    let stored = open_weights(&dir_c, &meta).unwrap().into_tensors();
     let (vae, _) = load_skill_model(&dir_c, Device::Cpu).unwrap();
     for (name, t) in vae.named_tensors() {
-        let ema = &stored.iter().find(|(n, _)| *n == format!("{EMA_PREFIX}{name}")).unwrap_or_else(|| panic!("no `{EMA_PREFIX}{name}` stored")).1;
+        let ema = &stored
+            .iter()
+            .find(|(n, _)| *n == format!("{EMA_PREFIX}{name}"))
+            .unwrap_or_else(|| panic!("no `{EMA_PREFIX}{name}` stored"))
+            .1;
         assert!(t.equal(ema), "`{name}`: load_skill_model does not hand on the average");
     }
     let (v_model, _) = run.validate();
@@ -70,7 +92,7 @@ fn without_an_average_the_checkpoint_has_none() {
     run.run(None, &mut |_, _| {}).unwrap();
     let dir_c = dir.path().join(CHECKPOINT_DIR);
     let meta = read_meta(&dir_c).unwrap().unwrap();
-    assert!(read_tensors(&dir_c, &meta).unwrap().iter().all(|(n, _)| !n.starts_with(EMA_PREFIX)));
+    assert!(open_weights(&dir_c, &meta).unwrap().into_tensors().iter().all(|(n, _)| !n.starts_with(EMA_PREFIX)));
     let (vae, _) = load_skill_model(&dir_c, Device::Cpu).unwrap();
     for ((_, a), (_, b)) in vae.named_tensors().iter().zip(run.vae().named_tensors()) {
         assert!(a.equal(&b));

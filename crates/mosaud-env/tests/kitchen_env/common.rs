@@ -1,7 +1,7 @@
 //! Shared fixtures: one model per test process, env builders, hand-set states.
 
 use mosaud_env::layout::{INIT_QPOS, NQ, NV};
-use mosaud_env::{load_shared_model, KitchenConfig, KitchenEnv, KitchenTask, RewardMode, TaskSelection};
+use mosaud_env::{KitchenConfig, KitchenEnv, KitchenTask, RewardMode, TaskSelection, load_shared_model};
 use mujoco_rs::prelude::MjModel;
 use std::sync::{Arc, OnceLock};
 

@@ -1,13 +1,13 @@
 //! Parallel evaluation equals serial; seeding.
 
-use super::common::{env, model, ZERO_ACTION};
-use mosaud_core::Env;
+use super::common::{ZERO_ACTION, env, model};
+use mosaud_base::Env;
+use mosaud_base::rng::{RandomStream, Xoshiro256};
 use mosaud_env::eval::EvalOptions;
-use mosaud_env::layout::{NQ, OBS_NOISE_AMP};
-use mosaud_env::rng::Xoshiro256;
 use mosaud_env::eval::mean_return;
+use mosaud_env::layout::{NQ, OBS_NOISE_AMP};
 use mosaud_env::skill::skill_policy;
-use mosaud_env::{evaluate, KitchenConfig};
+use mosaud_env::{KitchenConfig, evaluate};
 
 /// A per-episode stateful policy: a feedback term on the observation plus seeded noise, so
 /// each episode's trajectory depends on both its seed and its observations.
@@ -21,8 +21,8 @@ fn parallel_evaluation_equals_serial() {
     let cfg = KitchenConfig { max_episode_steps: 25, ..KitchenConfig::default() };
     let seeds = [42, 43, 44, 45, 46];
     let m = model();
-    let serial = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 1 }, make_policy).unwrap();
-    let parallel = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 2 }, make_policy).unwrap();
+    let serial = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 1 }, || make_policy).unwrap();
+    let parallel = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 2 }, || make_policy).unwrap();
     assert_eq!(serial, parallel);
     assert_eq!(serial.iter().map(|r| r.seed).collect::<Vec<_>>(), seeds.to_vec());
     assert!(serial.iter().all(|r| r.steps == 25 && r.truncated && !r.terminated));
@@ -46,10 +46,10 @@ fn parallel_evaluation_of_a_skill_policy_equals_serial() {
     let cfg = KitchenConfig { max_episode_steps: 14, ..KitchenConfig::default() };
     let seeds = [1, 2, 3];
     let m = model();
-    let serial = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 1 }, make).unwrap();
-    let parallel = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 3 }, make).unwrap();
+    let serial = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 1 }, || make).unwrap();
+    let parallel = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 3 }, || make).unwrap();
     assert_eq!(serial, parallel);
-    let all_cores = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 0 }, make).unwrap();
+    let all_cores = evaluate(&m, &cfg, &seeds, EvalOptions { threads: 0 }, || make).unwrap();
     assert_eq!(serial, all_cores);
     assert!(serial.iter().all(|r| r.steps == 14));
 }
@@ -103,8 +103,8 @@ fn same_seed_same_episode_different_seed_different_noise() {
 
 /// The usage example of the crate docs (`src/lib.rs`), kept compiling and running here.
 #[test]
-fn usage_example() -> Result<(), mosaud_core::EnvError> {
-    use mosaud_env::{execute_skill, load_shared_model, KitchenEnv};
+fn usage_example() -> Result<(), mosaud_base::EnvError> {
+    use mosaud_env::{KitchenEnv, execute_skill, load_shared_model};
     let model = load_shared_model()?; // verified assets, loaded once, shared by every env
     let mut env = KitchenEnv::with_model(model.clone(), KitchenConfig::default())?;
     let s0 = env.reset(7)?; // 30-d agent observation (goal block masked)
@@ -112,10 +112,10 @@ fn usage_example() -> Result<(), mosaud_core::EnvError> {
     let out = execute_skill(&mut env, &s0, &[0.5; 8], 4, 0.99, decoder)?;
     println!("R = {}, mask = {}, done = {}", out.transition.reward, out.transition.mask, out.transition.done);
 
-    // Ten eval episodes on two threads; identical to `threads: 1`.
+    // Ten eval episodes on two threads, one policy worker each; identical to `threads: 1`.
     let seeds: Vec<u64> = (43..45).collect(); // the docs use 43..53; two keep the test quick
-    let results = evaluate(&model, &KitchenConfig::default(), &seeds, EvalOptions { threads: 2 }, |_seed| {
-        |_obs: &[f32]| vec![0.0f32; 9]
+    let results = evaluate(&model, &KitchenConfig::default(), &seeds, EvalOptions { threads: 2 }, || {
+        |_seed| |_obs: &[f32]| vec![0.0f32; 9]
     })?;
     println!("mean return {}", mosaud_env::eval::mean_return(&results));
     assert_eq!(results.len(), 2);

@@ -1,7 +1,7 @@
 //! Bad input: actions, state, configs, models, and a diverging simulation.
 
-use super::common::{env, model, ZERO_ACTION};
-use mosaud_core::{Env, EnvError};
+use super::common::{ZERO_ACTION, env, model};
+use mosaud_base::{Env, EnvError};
 use mosaud_env::layout::{INIT_QPOS, NV};
 use mosaud_env::model::check_kitchen_sizes;
 use mosaud_env::{AssetDir, KitchenConfig, KitchenEnv, TaskSelection};

@@ -1,6 +1,6 @@
 //! The kitchen model loads through mujoco-rs, has the sizes of `kitchen-env.md` §2, and steps.
 
-use mosaud_env::{load_kitchen_model, mujoco_version, AssetDir};
+use mosaud_env::{AssetDir, load_kitchen_model, mujoco_version};
 
 #[test]
 fn kitchen_model_counts_match_the_doc_and_it_steps() {

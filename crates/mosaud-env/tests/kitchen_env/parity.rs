@@ -3,10 +3,10 @@
 //! observation noise off. qpos must agree to 1e-9 after every one of 280 env steps.
 
 use super::common::{config, env};
-use mosaud_core::Env;
+use mosaud_base::Env;
+use mosaud_base::rng::{RandomStream, Xoshiro256};
 use mosaud_env::layout::NQ;
-use mosaud_env::rng::Xoshiro256;
-use mosaud_env::{AssetDir, KitchenTask, RewardMode, KITCHEN_MODEL_XML};
+use mosaud_env::{AssetDir, KITCHEN_MODEL_XML, KitchenTask, RewardMode};
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -124,7 +124,10 @@ fn qpos_matches_mujoco_python_bindings_every_step() {
     let ours = rust_qpos(&actions);
     assert_eq!(ours.len(), STEPS);
     let (worst, first_bad) = compare(&ours, &reference);
-    assert!(first_bad.is_none(), "qpos differs by more than {TOLERANCE} at (step, index) {first_bad:?}; max |diff| {worst:e}");
+    assert!(
+        first_bad.is_none(),
+        "qpos differs by more than {TOLERANCE} at (step, index) {first_bad:?}; max |diff| {worst:e}"
+    );
     eprintln!("parity: max |qpos diff| over {STEPS} steps = {worst:e}");
 
     // The sequence really exercises the joint-6 limit: the effective ctrl range is [0, 2.1817].

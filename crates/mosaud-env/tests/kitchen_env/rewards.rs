@@ -1,10 +1,10 @@
 //! Task thresholds, reward modes, termination and truncation.
 
-use super::common::{config, env, qpos_at_distance, state_with_goals, ZERO_ACTION};
-use mosaud_core::{Env, EnvError};
-use mosaud_env::layout::{INIT_QPOS, NV};
-use mosaud_env::{KitchenConfig, KitchenTask, RewardMode, TaskMask, TaskSetName, BONUS_THRESH};
+use super::common::{ZERO_ACTION, config, env, qpos_at_distance, state_with_goals};
 use KitchenTask::*;
+use mosaud_base::{Env, EnvError};
+use mosaud_env::layout::{INIT_QPOS, NV};
+use mosaud_env::{BONUS_THRESH, KitchenConfig, KitchenTask, RewardMode, TaskMask, TaskSetName};
 
 #[test]
 fn thresholds_of_all_seven_tasks_on_hand_set_states() {
@@ -39,7 +39,11 @@ fn env_thresholds_of_all_seven_tasks_on_hand_set_states() {
     for task in KitchenTask::ALL {
         for (offset, want) in [(0.299_99, true), (-0.299_99, true), (0.300_01, false), (-0.300_01, false)] {
             e.set_state(&qpos_at_distance(task, offset), &[0.0; NV]).unwrap();
-            assert_eq!(e.satisfied(), if want { TaskMask::from_tasks(&[task]) } else { TaskMask::EMPTY }, "{task} at {offset}");
+            assert_eq!(
+                e.satisfied(),
+                if want { TaskMask::from_tasks(&[task]) } else { TaskMask::EMPTY },
+                "{task} at {offset}"
+            );
         }
     }
 }
@@ -63,9 +67,7 @@ fn rewards_from_done_state(cfg: KitchenConfig, steps: usize) -> Vec<(f32, bool, 
     e.reset(3).unwrap();
     let (q, v) = state_with_goals(&[Microwave, SlideCabinet]);
     e.set_state(&q, &v).unwrap();
-    (0..steps)
-        .map_while(|_| e.step(&ZERO_ACTION).ok().map(|s| (s.reward, s.terminated, s.truncated)))
-        .collect()
+    (0..steps).map_while(|_| e.step(&ZERO_ACTION).ok().map(|s| (s.reward, s.terminated, s.truncated))).collect()
 }
 
 #[test]

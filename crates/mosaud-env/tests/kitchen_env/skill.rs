@@ -1,10 +1,10 @@
 //! Skill execution: discounting, episode end inside a skill, no double counting.
 
-use super::common::{config, env, state_with_goals, ZERO_ACTION};
-use mosaud_core::{Env, EnvError, Step};
+use super::common::{ZERO_ACTION, config, env, state_with_goals};
+use KitchenTask::*;
+use mosaud_base::{Env, EnvError, Step};
 use mosaud_env::skill::{execute_skill, skill_policy};
 use mosaud_env::{KitchenTask, RewardMode};
-use KitchenTask::*;
 
 fn zero_policy(_obs: &[f32], _skill: &[f32]) -> Vec<f32> {
     ZERO_ACTION.to_vec()

@@ -3,8 +3,8 @@
 //! door is past the goal side of the threshold; release and back off.
 
 use super::Ctx;
-use crate::scene::Scene;
 use crate::phase::{CLOSED, Phase};
+use crate::scene::Scene;
 use nalgebra::{Rotation3, Unit, Vector3};
 
 /// Horizontal unit vectors at the door's handle: radial (hinge → handle) and the direction

@@ -18,8 +18,10 @@ fn clip(v: Vector3<f64>, m: f64) -> Vector3<f64> {
 
 pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
     let s = ctx.style.speed;
-    let pre = post(&ctx.start) + Vector3::new(0.0, -0.15, 0.02) + ctx.style.jitter(0.015);
-    let tilt = Rotation3::from_axis_angle(&Vector3::x_axis(), -25f64.to_radians() + ctx.style.uniform(-0.05, 0.05)).into_inner() * ctx.r0;
+    let pre = post(ctx.start) + Vector3::new(0.0, -0.15, 0.02) + ctx.style.jitter(0.015);
+    let tilt = Rotation3::from_axis_angle(&Vector3::x_axis(), -25f64.to_radians() + ctx.style.uniform(-0.05, 0.05))
+        .into_inner()
+        * ctx.r0;
     let goal = GOAL + Vector3::new(ctx.style.uniform(-0.02, 0.02), ctx.style.uniform(-0.02, 0.02), 0.0);
     let lift_z = 1.72 + ctx.style.uniform(0.0, 0.03);
     vec![
@@ -29,16 +31,20 @@ pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
         Phase::to("kettle: lift", 12, move |sc, _| sc.ee_pos + Vector3::new(0.0, 0.0, lift_z - sc.kettle_pos.z))
             .gripper(CLOSED)
             .until(move |sc| sc.kettle_pos.z > lift_z - 0.02),
-        Phase::to("kettle: carry", 45, move |sc, _| sc.ee_pos + clip(Vector3::new(goal.x, goal.y, 1.70) - sc.kettle_pos, 0.1))
-            .gripper(CLOSED)
-            .vmax(0.45 * s)
-            .rot(tilt)
-            .until(move |sc| (sc.kettle_pos.xy() - goal.xy()).norm() < 0.05),
-        Phase::to("kettle: lower", 16, move |sc, _| sc.ee_pos + clip(Vector3::new(goal.x, goal.y, goal.z) - sc.kettle_pos, 0.05))
-            .gripper(CLOSED)
-            .vmax(0.3 * s)
-            .rot(tilt)
-            .until(move |sc| sc.kettle_pos.z < goal.z + 0.005),
+        Phase::to("kettle: carry", 45, move |sc, _| {
+            sc.ee_pos + clip(Vector3::new(goal.x, goal.y, 1.70) - sc.kettle_pos, 0.1)
+        })
+        .gripper(CLOSED)
+        .vmax(0.45 * s)
+        .rot(tilt)
+        .until(move |sc| (sc.kettle_pos.xy() - goal.xy()).norm() < 0.05),
+        Phase::to("kettle: lower", 16, move |sc, _| {
+            sc.ee_pos + clip(Vector3::new(goal.x, goal.y, goal.z) - sc.kettle_pos, 0.05)
+        })
+        .gripper(CLOSED)
+        .vmax(0.3 * s)
+        .rot(tilt)
+        .until(move |sc| sc.kettle_pos.z < goal.z + 0.005),
         Phase::to("kettle: release", 5, |_, st| st.ee_pos).rot(tilt),
         // Out the way the hand came in (the post sits between the fingers), then up.
         Phase::to("kettle: back out", 12, |_, st| st.ee_pos + Vector3::new(0.0, -0.12, 0.01)).rot(tilt).tol(0.03),

@@ -18,11 +18,15 @@ pub fn phases(ctx: &mut Ctx) -> Vec<Phase> {
     let clear_y = 0.2;
     let open_to = ctx.style.uniform(0.3, 0.4);
     vec![
-        Phase::to("slide: up to push height", 10, move |sc, _| Vector3::new(sc.ee_pos.x, sc.ee_pos.y, z)).vmax(0.9 * s).tol(0.04),
-        Phase::to("slide: clear of the doors", 20, move |sc, _| if hinge_open { Vector3::new(in_front.x, clear_y, z) } else { sc.ee_pos })
-            .gripper(CLOSED)
+        Phase::to("slide: up to push height", 10, move |sc, _| Vector3::new(sc.ee_pos.x, sc.ee_pos.y, z))
             .vmax(0.9 * s)
-            .tol(0.03),
+            .tol(0.04),
+        Phase::to("slide: clear of the doors", 20, move |sc, _| {
+            if hinge_open { Vector3::new(in_front.x, clear_y, z) } else { sc.ee_pos }
+        })
+        .gripper(CLOSED)
+        .vmax(0.9 * s)
+        .tol(0.03),
         Phase::fixed("slide: in front", 25, in_front).gripper(CLOSED).vmax(0.9 * s).tol(0.03),
         // Closed fingers make the hand narrow enough to pass an open hinge door.
         Phase::fixed("slide: left of the handle", 25, behind).gripper(CLOSED).vmax(0.5 * s).tol(0.02),

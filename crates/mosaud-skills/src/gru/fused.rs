@@ -5,13 +5,13 @@
 //! `bmm` per step, each parameter gradient one matmul over all steps); each step's
 //! elementwise cell is one pass of [`mosaud_nn::gru_cell`]. Work buffers are pooled across
 //! steps. The cell rows of a step are split over libtorch's own OpenMP team
-//! ([`mosaud_nn::omp`]); on separate std threads they were slower (70 vs 57 ms per VAE step),
-//! because libtorch's OpenMP worker keeps spinning on the second core after each BLAS call.
+//! ([`mosaud_nn::omp`]); on separate std threads they were measurably slower (docs/log/), because
+//! libtorch's OpenMP worker keeps spinning on the second core after each BLAS call.
 //! Parameter gradients that exist already are accumulated by the matmuls themselves (β = 1).
 
 use super::{BiGru, Layer};
+use mosaud_nn::tensor_memory::{f32_slice, is_cpu_f32, raw_rows};
 use mosaud_nn::{gru_cell, omp};
-use mosaud_nn::tensor_memory::{f32_slice, is_cpu_f32, RawRows};
 use tch::{Device, Kind, Tensor};
 
 /// What [`BiGru::forward_taped`] keeps for [`BiGru::backward_taped`].
@@ -99,7 +99,8 @@ impl BiGru {
                 // Gradients that exist already are accumulated in place by the matmuls
                 // themselves (β = 1): no temporaries, no extra pass.
                 let existing = [&layer.w_ih, &layer.w_hh, &layer.b_ih, &layer.b_hn].map(Tensor::grad);
-                let acc = existing.iter().all(|g| g.defined() && is_cpu_f32(g) && g.is_contiguous()).then_some(existing);
+                let acc =
+                    existing.iter().all(|g| g.defined() && is_cpu_f32(g) && g.is_contiguous()).then_some(existing);
                 let (dx, g) = self.layer_backward_taped(layer, lt, &dy, acc);
                 if let Some(g) = g {
                     fresh.push((layer, g));
@@ -131,15 +132,21 @@ impl BiGru {
         let w_hh_t = l.w_hh.transpose(1, 2); // [2, H, 3H]
         let b_hn = l.b_hn.contiguous();
         let (zeros_g, zeros_h) = (vec![0.0f32; h3], vec![0.0f32; hd]);
-        let (gi_s, b_hn_s) = (f32_slice(&gi), f32_slice(&b_hn));
+        // SAFETY: `gi` is this call's work buffer and `b_hn` the bias (or a copy of it): below
+        // they are only read, and nothing writes to them until the loop has ended.
+        let (gi_s, b_hn_s) = unsafe { (f32_slice(&gi), f32_slice(&b_hn)) };
         let [r, z, n, hn] = &saved;
-        // SAFETY: work buffers of this call (fresh or from the pool); below they are touched
-        // only through these rows until the loop ends, and outlive it.
-        let (st, y_w, r, z, n, hn) = unsafe { (RawRows::new(&states), RawRows::new(&y), RawRows::new(r), RawRows::new(z), RawRows::new(n), RawRows::new(hn)) };
+        // SAFETY: work buffers of this call (fresh or from the pool, so no other handle shares
+        // their storage); below they are touched only through these rows until the loop ends
+        // (`states.select(..).bmm` reads step k − 1 while no row of it is live), and they are
+        // neither resized nor freed meanwhile.
+        let (st, y_w, r, z, n, hn) =
+            unsafe { (raw_rows(&states), raw_rows(&y), raw_rows(r), raw_rows(z), raw_rows(n), raw_rows(hn)) };
         for k in 0..tu {
             // h = 0 at the first step: no recurrent matmul.
             let gh = (k > 0).then(|| states.select(1, k as i64 - 1).bmm(&w_hh_t)); // [2, B, 3H]
-            let gh_s = gh.as_ref().map(f32_slice);
+            // SAFETY: `gh` is this step's fresh matmul output, only read.
+            let gh_s = gh.as_ref().map(|g| unsafe { f32_slice(g) });
             // Batch entries are independent: split them over torch's own OpenMP team.
             omp::parallel_chunks(bu, &|entries| {
                 for bi in entries {
@@ -152,7 +159,12 @@ impl BiGru {
                         // only, in this step only; the previous step's row is only read.
                         unsafe {
                             let hp_row = if k > 0 { &*st.row(off - bu * hd, hd) } else { &zeros_h[..] };
-                            let sm = gru_cell::SavedMut { r: r.row(off, hd), z: z.row(off, hd), n: n.row(off, hd), hn: hn.row(off, hd) };
+                            let sm = gru_cell::SavedMut {
+                                r: r.row(off, hd),
+                                z: z.row(off, hd),
+                                n: n.row(off, hd),
+                                hn: hn.row(off, hd),
+                            };
                             let h_new = st.row(off, hd);
                             gru_cell::forward_row(gi_row, gh_row, &b_hn_s[d * hd..(d + 1) * hd], hp_row, sm, h_new);
                             // Output t = [fwd_t ‖ bwd_t]: direction 1's state for time tt.
@@ -168,7 +180,13 @@ impl BiGru {
 
     /// Returns `∂L/∂x`, and the gradients `[w_ih, w_hh, b_ih, b_hn]`, or with `acc` (those
     /// parameters' existing `.grad()` tensors) adds them into `acc` and returns `None`.
-    fn layer_backward_taped(&self, l: &Layer, tape: LayerTape, dy: &Tensor, acc: Option<[Tensor; 4]>) -> (Tensor, Option<[Tensor; 4]>) {
+    fn layer_backward_taped(
+        &self,
+        l: &Layer,
+        tape: LayerTape,
+        dy: &Tensor,
+        acc: Option<[Tensor; 4]>,
+    ) -> (Tensor, Option<[Tensor; 4]>) {
         let LayerTape { x: x2, states, saved } = tape;
         let (hd, h3) = (self.hidden as usize, 3 * self.hidden as usize);
         let (bt, input) = x2.size2().expect("tape input is [B·T, in]");
@@ -181,28 +199,50 @@ impl BiGru {
         let dh_prev = self.take(&[2, b, hd as i64]);
         let mut dh_next = Tensor::zeros([2, b, hd as i64], (Kind::Float, Device::Cpu)); // ∂L/∂h arriving from step k + 1
         let zeros_h = vec![0.0f32; hd];
-        let (dy_s, st_s) = (f32_slice(dy), f32_slice(&states));
+        // SAFETY: `dy` (the incoming gradient, or a handle sharing it) is not written while this
+        // call runs; the tape's `states` and saved activations were moved in (no caller holds
+        // them) and are only read until the loop ends.
+        let (dy_s, st_s) = unsafe { (f32_slice(dy), f32_slice(&states)) };
         let [r, z, n, hn] = &saved;
-        let (r_s, z_s, n_s, hn_s) = (f32_slice(r), f32_slice(z), f32_slice(n), f32_slice(hn));
+        // SAFETY: as above.
+        let (r_s, z_s, n_s, hn_s) = unsafe { (f32_slice(r), f32_slice(z), f32_slice(n), f32_slice(hn)) };
         // SAFETY: work buffers of this call, written only through these rows in the step loop
-        // (tensor ops read `dgh_all` and `dh_prev` only between the loop's parallel parts).
-        let (dgi_w, dgh_w, dhp_w) = unsafe { (RawRows::new(&dgi), RawRows::new(&dgh_all), RawRows::new(&dh_prev)) };
+        // (tensor ops read `dgh_all` and `dh_prev` only between the loop's parallel parts, when
+        // no row is live), and neither resized nor freed meanwhile.
+        let (dgi_w, dgh_w, dhp_w) = unsafe { (raw_rows(&dgi), raw_rows(&dgh_all), raw_rows(&dh_prev)) };
         for k in (0..tu).rev() {
-            let dhn_s = f32_slice(&dh_next);
+            // SAFETY: `dh_next` is read during this step only; it is replaced (a new tensor,
+            // not written in place) after the slice's last use.
+            let dhn_s = unsafe { f32_slice(&dh_next) };
             omp::parallel_chunks(bu, &|entries| {
                 for bi in entries {
                     for d in 0..2 {
                         let tt = if d == 0 { k } else { tu - 1 - k };
                         let off = ((d * tu + k) * bu + bi) * hd;
-                        let sv = gru_cell::Saved { r: &r_s[off..off + hd], z: &z_s[off..off + hd], n: &n_s[off..off + hd], hn: &hn_s[off..off + hd] };
+                        let sv = gru_cell::Saved {
+                            r: &r_s[off..off + hd],
+                            z: &z_s[off..off + hd],
+                            n: &n_s[off..off + hd],
+                            hn: &hn_s[off..off + hd],
+                        };
                         let hp_row = if k > 0 { &st_s[off - bu * hd..][..hd] } else { &zeros_h[..] };
                         let row = (d * bu + bi) * hd;
                         // SAFETY: the rows written (dgi (bi, tt, d), dgh (d, k, bi), dh_prev (d, bi))
                         // belong to this `bi` alone.
                         let g = unsafe {
-                            gru_cell::Grads { dgi: dgi_w.row(((bi * tu + tt) * 2 + d) * h3, h3), dgh: dgh_w.row(((d * tu + k) * bu + bi) * h3, h3), dh_prev: dhp_w.row(row, hd) }
+                            gru_cell::Grads {
+                                dgi: dgi_w.row(((bi * tu + tt) * 2 + d) * h3, h3),
+                                dgh: dgh_w.row(((d * tu + k) * bu + bi) * h3, h3),
+                                dh_prev: dhp_w.row(row, hd),
+                            }
                         };
-                        gru_cell::backward_row(&dhn_s[row..row + hd], &dy_s[(bi * tu + tt) * 2 * hd + d * hd..][..hd], &sv, hp_row, g);
+                        gru_cell::backward_row(
+                            &dhn_s[row..row + hd],
+                            &dy_s[(bi * tu + tt) * 2 * hd + d * hd..][..hd],
+                            &sv,
+                            hp_row,
+                            g,
+                        );
                     }
                 }
             });

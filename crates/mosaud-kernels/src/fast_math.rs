@@ -61,8 +61,11 @@ mod tests {
     use super::*;
 
     fn grid() -> impl Iterator<Item = f32> {
-        // Dense near 0 (where tanh/sigmoid have their slope) and across the whole range.
-        (-20_000..=20_000).map(|i| i as f32 * 1e-3).chain((-8800..=8800).map(|i| i as f32 * 1e-2))
+        // Dense near 0 (where tanh/sigmoid have their slope) and across the whole range; under
+        // Miri (an interpreter) every 97th point, which still spans both.
+        let step = if cfg!(miri) { 97 } else { 1 };
+        let near_zero = (-20_000..=20_000).step_by(step).map(|i| i as f32 * 1e-3);
+        near_zero.chain((-8800..=8800).step_by(step).map(|i| i as f32 * 1e-2))
     }
 
     #[test]

@@ -55,17 +55,32 @@ pub fn forward_row(gi: &[f32], gh: &[f32], b_hn: &[f32], h_prev: &[f32], saved: 
 }
 
 // The same code compiled for AVX-512 (16 lanes) and AVX2 (8 lanes) instead of SSE2's 4,
-// chosen at run time: forward 0.37 / 0.55 / 1.0 ms per 512 rows of 256 here. Plain `*` and `+`
-// only (no FMA contraction), so every version gives the same bits.
+// chosen at run time (the wider versions are measurably faster). Plain `*` and `+` only (no
+// FMA contraction), so every version gives the same bits. Under Miri the run-time detection
+// reports neither feature, so the portable version runs.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn forward_row_avx512(gi: &[f32], gh: &[f32], b_hn: &[f32], h_prev: &[f32], saved: SavedMut<'_>, h_new: &mut [f32]) {
+unsafe fn forward_row_avx512(
+    gi: &[f32],
+    gh: &[f32],
+    b_hn: &[f32],
+    h_prev: &[f32],
+    saved: SavedMut<'_>,
+    h_new: &mut [f32],
+) {
     forward_row_portable(gi, gh, b_hn, h_prev, saved, h_new);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn forward_row_avx2(gi: &[f32], gh: &[f32], b_hn: &[f32], h_prev: &[f32], saved: SavedMut<'_>, h_new: &mut [f32]) {
+unsafe fn forward_row_avx2(
+    gi: &[f32],
+    gh: &[f32],
+    b_hn: &[f32],
+    h_prev: &[f32],
+    saved: SavedMut<'_>,
+    h_new: &mut [f32],
+) {
     forward_row_portable(gi, gh, b_hn, h_prev, saved, h_new);
 }
 
@@ -197,7 +212,8 @@ mod tests {
         let (gi, gh, b_hn, hp) = (pseudo(3 * h, 1, 2.0), pseudo(3 * h, 2, 2.0), pseudo(h, 3, 0.5), pseudo(h, 4, 0.9));
         let dy = pseudo(h, 5, 1.0);
         let dh_next = pseudo(h, 6, 1.0);
-        let (mut r, mut z, mut n, mut hn, mut h_new) = (vec![0.0; h], vec![0.0; h], vec![0.0; h], vec![0.0; h], vec![0.0; h]);
+        let (mut r, mut z, mut n, mut hn, mut h_new) =
+            (vec![0.0; h], vec![0.0; h], vec![0.0; h], vec![0.0; h], vec![0.0; h]);
         forward_row(&gi, &gh, &b_hn, &hp, SavedMut { r: &mut r, z: &mut z, n: &mut n, hn: &mut hn }, &mut h_new);
         let f = |v: &[f32]| v.iter().map(|&x| f64::from(x)).collect::<Vec<f64>>();
         let want = cell_f64(&f(&gi), &f(&gh), &f(&b_hn), &f(&hp));
@@ -209,7 +225,9 @@ mod tests {
         backward_row(&dh_next, &dy, &saved, &hp, Grads { dgi: &mut dgi, dgh: &mut dgh, dh_prev: &mut dh_prev });
         // L = Σ_j (dy_j + dh_next_j) h_new_j; central differences in f64.
         let w: Vec<f64> = (0..h).map(|j| f64::from(dy[j] + dh_next[j])).collect();
-        let loss = |gi: &[f64], gh: &[f64], b: &[f64], hp: &[f64]| cell_f64(gi, gh, b, hp).iter().zip(&w).map(|(a, b)| a * b).sum::<f64>();
+        let loss = |gi: &[f64], gh: &[f64], b: &[f64], hp: &[f64]| {
+            cell_f64(gi, gh, b, hp).iter().zip(&w).map(|(a, b)| a * b).sum::<f64>()
+        };
         let eps = 1e-6;
         let fd = |which: usize, k: usize| {
             let mut a = [f(&gi), f(&gh), f(&b_hn), f(&hp)];
@@ -234,7 +252,8 @@ mod tests {
     #[test]
     fn every_instruction_set_gives_the_same_bits() {
         let h = 37;
-        let (gi, gh, b_hn, hp) = (pseudo(3 * h, 11, 3.0), pseudo(3 * h, 12, 3.0), pseudo(h, 13, 0.5), pseudo(h, 14, 0.9));
+        let (gi, gh, b_hn, hp) =
+            (pseudo(3 * h, 11, 3.0), pseudo(3 * h, 12, 3.0), pseudo(h, 13, 0.5), pseudo(h, 14, 0.9));
         let run = |f: &dyn Fn(SavedMut<'_>, &mut [f32])| {
             let mut v = vec![vec![0.0f32; h]; 5];
             let [r, z, n, hn, out] = v.get_disjoint_mut([0, 1, 2, 3, 4]).unwrap();

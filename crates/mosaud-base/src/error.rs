@@ -13,7 +13,9 @@ pub enum EnvError {
     EpisodeOver,
     #[error("simulation diverged at step {step}: {detail}; the episode was ended, call reset()")]
     Diverged { step: usize, detail: String },
-    #[error("kitchen assets at {path}: {detail}. Fix: run `cargo xtask setup` (or point MOSAUD_ASSETS at the asset folder it creates)")]
+    #[error(
+        "kitchen assets at {path}: {detail}. Fix: run `cargo xtask setup` (or point MOSAUD_ASSETS at the asset folder it creates)"
+    )]
     Assets { path: PathBuf, detail: String },
     #[error("invalid environment configuration: {0}")]
     Config(String),
@@ -43,4 +45,12 @@ pub enum CheckpointError {
     Format { path: PathBuf, detail: String },
     #[error("checkpoint {path} is missing tensor `{name}`; it was written by another model or version")]
     MissingTensor { path: PathBuf, name: String },
+    #[error(
+        "checkpoint {path}: tensor `{name}` has shape {got:?}, this model expects {want:?}; it was written with another configuration"
+    )]
+    TensorShape { path: PathBuf, name: String, got: Vec<i64>, want: Vec<i64> },
+    #[error(
+        "checkpoint {path} has format version {found}; this build reads versions up to {supported}. Fix: use the mosaud release that wrote it, or start the run over"
+    )]
+    Version { path: PathBuf, found: i64, supported: i64 },
 }

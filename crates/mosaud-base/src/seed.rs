@@ -1,7 +1,8 @@
 //! Seeding: one master seed per run, independent named streams derived from it.
 //!
 //! Torch's generator and every environment RNG get different derived seeds, so e.g. the
-//! evaluation env's noise never depends on how many network samples were drawn.
+//! evaluation env's noise never depends on how many network samples were drawn. Seeding
+//! torch itself is `mosaud_core::torch_setup::seed_torch`.
 
 /// SplitMix64 step: a fast, well-mixed bijection used to derive seeds.
 pub fn splitmix64(mut x: u64) -> u64 {
@@ -22,20 +23,6 @@ pub fn derive_seed(master: u64, name: &str) -> u64 {
     splitmix64(master ^ splitmix64(h))
 }
 
-/// Seeds libtorch's CPU and CUDA generators.
-pub fn seed_torch(seed: u64) {
-    // manual_seed takes i64; keep the bit pattern.
-    tch::manual_seed(seed as i64);
-    if tch::Cuda::is_available() {
-        tch::Cuda::manual_seed_all(seed);
-    }
-}
-
-/// Sets libtorch's intra-op thread count (1 gives bit-identical CPU results run to run).
-pub fn set_torch_threads(n: usize) {
-    tch::set_num_threads(n.max(1) as i32);
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -47,14 +34,5 @@ mod tests {
         let c = derive_seed(2, "torch");
         assert!(a != b && a != c && b != c);
         assert_eq!(a, derive_seed(1, "torch"));
-    }
-
-    #[test]
-    fn seeded_torch_repeats() {
-        seed_torch(7);
-        let x = tch::Tensor::randn([4], (tch::Kind::Float, tch::Device::Cpu));
-        seed_torch(7);
-        let y = tch::Tensor::randn([4], (tch::Kind::Float, tch::Device::Cpu));
-        assert!(x.equal(&y));
     }
 }

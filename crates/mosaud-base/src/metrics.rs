@@ -3,9 +3,12 @@
 use std::collections::BTreeMap;
 
 /// Namespaces metric names must start with.
-pub const NAMESPACES: [&str; 6] = ["losses/", "eval/", "perf/", "charts/", "data/", "train/"];
+/// The reference's (and CleanRL's) layout: `training/` for update losses and statistics,
+/// `evaluation/` for eval episodes, `episode/` for training episodes, `planner/` for
+/// planning diagnostics, `perf/` for speed.
+pub const NAMESPACES: [&str; 5] = ["training/", "evaluation/", "episode/", "planner/", "perf/"];
 
-/// An ordered `name → value` map (e.g. `losses/critic`, `eval/return`, `perf/sps`).
+/// An ordered `name → value` map (e.g. `training/critic_loss`, `evaluation/return`, `perf/sps`).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Metrics(pub BTreeMap<String, f64>);
 
@@ -45,8 +48,8 @@ mod tests {
     #[test]
     fn namespaces_enforced() {
         let mut m = Metrics::new();
-        m.insert("losses/critic", 1.0);
-        assert_eq!(m.get("losses/critic"), Some(1.0));
+        m.insert("training/critic_loss", 1.0);
+        assert_eq!(m.get("training/critic_loss"), Some(1.0));
         let r = std::panic::catch_unwind(|| Metrics::new().insert("critic", 1.0));
         assert!(r.is_err());
     }

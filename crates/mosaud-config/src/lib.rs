@@ -1,0 +1,69 @@
+//! # mosaud-config
+//!
+//! The run configuration: one TOML file per dataset under `configs/`, one section per
+//! component, each section the component crate's own struct (unknown keys rejected, every key
+//! defaulted to the reference).
+//!
+//! The shipped files share `configs/base.toml`, which lists every key at its reference
+//! default with its meaning; a per-dataset file starts with `extends = "base.toml"` and holds
+//! only what differs (`mosaud_base::config::load_toml` resolves the chain).
+//!
+//! ```toml
+//! extends = "base.toml"
+//!
+//! [env]
+//! tasks = "kitchen-partial"
+//!
+//! [pretrain]
+//! dataset = "data/kitchen-partial.hdf5"
+//! out_dir = "runs/kitchen-partial/pretrain"
+//! ```
+
+use mosaud_base::ConfigError;
+use mosaud_env::KitchenConfig;
+use mosaud_skills::{PretrainConfig, SkillsConfig};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// `configs/<dataset>.toml`. Missing sections take their defaults (the reference values).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MosaudConfig {
+    /// `[env]`: the kitchen environment.
+    #[serde(default)]
+    pub env: KitchenConfig,
+    /// `[skills]`: the skill VAE, its chunk rule and labels.
+    #[serde(default)]
+    pub skills: SkillsConfig,
+    /// `[pretrain]`: offline skill pretraining.
+    #[serde(default)]
+    pub pretrain: PretrainConfig,
+}
+
+impl MosaudConfig {
+    /// Reads `path` and the files it `extends`; errors name the file, the line and the key.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        mosaud_base::config::load_toml(path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mosaud_base::config::parse_toml;
+
+    #[test]
+    fn unknown_sections_and_keys_are_named() {
+        let p = Path::new("configs/x.toml");
+        let e = parse_toml::<MosaudConfig>(p, "[skils]\nhorizon = 4").unwrap_err().to_string();
+        assert!(e.contains("configs/x.toml") && e.contains("skils"), "{e}");
+        let e = parse_toml::<MosaudConfig>(p, "[pretrain]\nstep = 4").unwrap_err().to_string();
+        assert!(e.contains("step"), "{e}");
+    }
+
+    #[test]
+    fn missing_sections_take_the_reference_defaults() {
+        let c = parse_toml::<MosaudConfig>(Path::new("empty.toml"), "").unwrap();
+        assert_eq!(c, MosaudConfig::default());
+    }
+}

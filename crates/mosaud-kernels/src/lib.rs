@@ -1,0 +1,15 @@
+//! # mosaud-kernels
+//!
+//! The pure-Rust numerical kernels of mosaud's CPU fast paths, over plain `f32` slices. They
+//! live apart from `mosaud-nn` (which re-exports them under the same module names) because
+//! `mosaud-nn` links libtorch, which Miri cannot run; this crate has no dependencies, so
+//! `cargo +nightly miri test -p mosaud-kernels` (`.ci/miri`) checks its `unsafe` code.
+//!
+//! - [`gru_cell`]: fused GRU cell kernels (forward/backward of one row).
+//! - [`fast_math`]: vectorisable f32 `exp`, `sigmoid`, `tanh` for those kernels.
+//! - [`raw_rows`]: disjoint mutable rows of one buffer, for loops that write rows from several
+//!   threads (the view `mosaud_nn::tensor_memory` builds over a tensor's memory).
+
+pub mod fast_math;
+pub mod gru_cell;
+pub mod raw_rows;
