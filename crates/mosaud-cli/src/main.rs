@@ -4,6 +4,7 @@ mod data;
 mod demo;
 mod doctor;
 mod pretrain;
+mod sac;
 mod skills;
 mod subnormal_mode;
 
@@ -37,6 +38,8 @@ enum Command {
     Pretrain(pretrain::PretrainArgs),
     /// Skill-model tools: label offline data, benchmark pretraining and labelling.
     Skills(skills::SkillsArgs),
+    /// High-level SAC tools: benchmark the ten-critic update.
+    Sac(sac::SacArgs),
 }
 
 fn main() {
@@ -51,6 +54,7 @@ fn main() {
         Command::Doctor(args) => doctor::run(&args),
         Command::Pretrain(args) => pretrain::run(&args),
         Command::Skills(args) => skills::run(&args),
+        Command::Sac(args) => sac::run(&args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

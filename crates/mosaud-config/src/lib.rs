@@ -21,6 +21,8 @@
 
 use mosaud_base::ConfigError;
 use mosaud_env::KitchenConfig;
+use mosaud_explore::ExploreConfig;
+use mosaud_sac::SacConfig;
 use mosaud_skills::{PretrainConfig, SkillsConfig};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -38,6 +40,12 @@ pub struct MosaudConfig {
     /// `[pretrain]`: offline skill pretraining.
     #[serde(default)]
     pub pretrain: PretrainConfig,
+    /// `[sac]`: the high-level SAC over skills.
+    #[serde(default)]
+    pub sac: SacConfig,
+    /// `[explore]`: the reward model, mask model, RND bonus and relabelling.
+    #[serde(default)]
+    pub explore: ExploreConfig,
 }
 
 impl MosaudConfig {

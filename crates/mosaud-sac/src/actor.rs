@@ -1,0 +1,87 @@
+//! The high-level actor π_hi(ã | s): a tanh-transformed diagonal Gaussian (RLPD's
+//! `TanhNormal` policy, `reference-algorithm.md` §4).
+//!
+//! Trunk: Dense → ReLU for every hidden width (the last one activated too), then two Dense
+//! heads, mean and log-std (state-dependent, clipped to `[log_std_min, log_std_max]`);
+//! xavier-uniform kernels, zero biases. A sample is `ã = tanh(u)`, `u = μ + σ·ε`; its
+//! log-density includes the tanh change of variables.
+
+use mosaud_nn::{Init, Mlp, MlpConfig};
+use tch::nn::{self, ModuleT};
+use tch::{Kind, Tensor};
+
+const LOG_2: f64 = std::f64::consts::LN_2;
+const HALF_LOG_2PI: f64 = 0.918_938_533_204_672_8;
+
+/// The actor's distribution parameters at a batch of states.
+#[derive(Debug)]
+pub struct TanhGaussian {
+    /// `[B, Z]` pre-tanh mean.
+    pub mean: Tensor,
+    /// `[B, Z]`, clipped.
+    pub log_std: Tensor,
+}
+
+impl TanhGaussian {
+    /// A reparameterised sample and its log-density: `eps [B, Z]` standard normal →
+    /// (`ã [B, Z]` in (−1, 1), `log π(ã|s) [B]`).
+    pub fn sample_with_noise(&self, eps: &Tensor) -> (Tensor, Tensor) {
+        let u = &self.mean + self.log_std.exp() * eps;
+        let skill = u.tanh();
+        (skill, self.log_prob_pre_tanh(&u, eps))
+    }
+
+    /// A sample with noise from torch's RNG.
+    pub fn sample(&self) -> (Tensor, Tensor) {
+        self.sample_with_noise(&self.mean.randn_like())
+    }
+
+    /// `log π` of the tanh of `u = μ + σ·eps`: the Gaussian log-density of `u` minus
+    /// Σ log(1 − tanh²u), written as 2·(log 2 − u − softplus(−2u)) for stability.
+    fn log_prob_pre_tanh(&self, u: &Tensor, eps: &Tensor) -> Tensor {
+        let gaussian = (eps.square() * -0.5 - &self.log_std - HALF_LOG_2PI).sum_dim_intlist(-1, false, Kind::Float);
+        let log_det = ((-u * 2.0).softplus() + u - LOG_2) * 2.0;
+        gaussian + log_det.sum_dim_intlist(-1, false, Kind::Float)
+    }
+
+    /// The deterministic action tanh(μ).
+    pub fn mode(&self) -> Tensor {
+        self.mean.tanh()
+    }
+}
+
+/// The actor network.
+#[derive(Debug)]
+pub struct Actor {
+    trunk: Mlp,
+    mean: nn::Linear,
+    log_std: nn::Linear,
+    log_std_range: (f64, f64),
+}
+
+impl Actor {
+    /// Builds it under `path`: `trunk.l{i}.*`, `mean.*`, `log_std.*`. Draws from torch's RNG.
+    pub fn new(path: &nn::Path, obs_dim: i64, skill_dim: i64, hidden: &[i64], log_std_range: (f64, f64)) -> Self {
+        let width = *hidden.last().expect("validated: at least one hidden layer");
+        let trunk_cfg = MlpConfig { activate_output: true, ..MlpConfig::relu(&hidden[..hidden.len() - 1]) };
+        let trunk = Mlp::new(&(path / "trunk"), obs_dim, width, &trunk_cfg, Init::XAVIER_UNIFORM, Init::XAVIER_UNIFORM);
+        let head = |name: &str| {
+            let mut l = nn::linear(path / name, width, skill_dim, Default::default());
+            Init::XAVIER_UNIFORM.fill(&mut l.ws);
+            if let Some(b) = l.bs.as_mut() {
+                tch::no_grad(|| {
+                    let _ = b.zero_();
+                });
+            }
+            l
+        };
+        Self { trunk, mean: head("mean"), log_std: head("log_std"), log_std_range }
+    }
+
+    /// The distribution at `s [B, S]`.
+    pub fn dist(&self, s: &Tensor) -> TanhGaussian {
+        let h = self.trunk.forward_t(s, false);
+        let (lo, hi) = self.log_std_range;
+        TanhGaussian { mean: h.apply(&self.mean), log_std: h.apply(&self.log_std).clamp(lo, hi) }
+    }
+}

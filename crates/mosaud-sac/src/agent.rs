@@ -1,0 +1,191 @@
+//! The SAC agent's state: actor, critic ensemble, target critics, temperature and their
+//! optimisers. The updates are in [`crate::update`].
+
+use crate::actor::Actor;
+use crate::config::SacConfig;
+use crate::ensemble::CriticEnsemble;
+use mosaud_core::state::{Checkpointable, StateReader, read_state, u64_tensor};
+use mosaud_core::{CheckpointError, SkillPolicy, ValueFunction};
+use mosaud_nn::Adam;
+use tch::nn::{self, VarStore};
+use tch::{Device, Kind, Tensor};
+
+/// Everything the high-level SAC learns.
+pub struct SacAgent {
+    pub(crate) config: SacConfig,
+    pub(crate) actor_vs: VarStore,
+    pub(crate) actor: Actor,
+    pub(crate) critic_vs: VarStore,
+    pub(crate) critic: CriticEnsemble,
+    pub(crate) target_vs: VarStore,
+    pub(crate) target: CriticEnsemble,
+    pub(crate) temp_vs: VarStore,
+    pub(crate) log_alpha: Tensor,
+    pub(crate) actor_opt: Adam,
+    pub(crate) critic_opt: Adam,
+    pub(crate) temp_opt: Adam,
+    /// Critic steps done (target updates follow each).
+    pub(crate) critic_steps: u64,
+}
+
+impl SacAgent {
+    /// Fresh networks (draws from torch's RNG: actor, then critics; the targets start as
+    /// copies of the critics). The config must have passed [`SacConfig::validate`].
+    pub fn new(config: &SacConfig, device: Device) -> Self {
+        let (s, z) = (config.obs_dim as i64, config.skill_dim as i64);
+        let actor_vs = VarStore::new(device);
+        let actor = Actor::new(&actor_vs.root(), s, z, &config.actor_hidden, (config.log_std_min, config.log_std_max));
+        let ln = config.critic_layer_norm.then_some(config.layer_norm_eps);
+        let critic_vs = VarStore::new(device);
+        let critic = CriticEnsemble::new(&critic_vs.root(), s + z, &config.critic_hidden, config.num_qs, ln);
+        let mut target_vs = VarStore::new(device);
+        let target = CriticEnsemble::new(&target_vs.root(), s + z, &config.critic_hidden, config.num_qs, ln);
+        target_vs.copy(&critic_vs).expect("same constructor");
+        target_vs.freeze();
+        let temp_vs = VarStore::new(device);
+        let log_alpha = temp_vs.root().var("log_alpha", &[], nn::Init::Const(config.init_temperature.ln()));
+        let actor_opt = Adam::new(&actor_vs, config.actor_adam.clone());
+        let critic_opt = Adam::new(&critic_vs, config.critic_adam.clone());
+        let temp_opt = Adam::new(&temp_vs, config.temperature_adam.clone());
+        Self {
+            config: config.clone(),
+            actor_vs,
+            actor,
+            critic_vs,
+            critic,
+            target_vs,
+            target,
+            temp_vs,
+            log_alpha,
+            actor_opt,
+            critic_opt,
+            temp_opt,
+            critic_steps: 0,
+        }
+    }
+
+    pub fn config(&self) -> &SacConfig {
+        &self.config
+    }
+
+    /// α = exp(log α).
+    pub fn alpha(&self) -> f64 {
+        self.log_alpha.exp().double_value(&[])
+    }
+
+    /// The actor network.
+    pub fn actor(&self) -> &Actor {
+        &self.actor
+    }
+
+    /// The online critics.
+    pub fn critic(&self) -> &CriticEnsemble {
+        &self.critic
+    }
+
+    /// The target critics.
+    pub fn target_critic(&self) -> &CriticEnsemble {
+        &self.target
+    }
+
+    /// Named variable stores, for loading fixed weights (golden tests) and inspection.
+    pub fn var_stores_mut(&mut self) -> [(&'static str, &mut VarStore); 4] {
+        [
+            ("actor", &mut self.actor_vs),
+            ("critic", &mut self.critic_vs),
+            ("target_critic", &mut self.target_vs),
+            ("temperature", &mut self.temp_vs),
+        ]
+    }
+
+    /// Critic steps done so far.
+    pub fn critic_steps(&self) -> u64 {
+        self.critic_steps
+    }
+}
+
+impl SkillPolicy for SacAgent {
+    fn sample(&self, s: &Tensor) -> Tensor {
+        tch::no_grad(|| self.actor.dist(s).sample().0)
+    }
+    fn mode(&self, s: &Tensor) -> Tensor {
+        tch::no_grad(|| self.actor.dist(s).mode())
+    }
+}
+
+impl ValueFunction for SacAgent {
+    fn q_values(&self, s: &Tensor, skill: &Tensor) -> Tensor {
+        tch::no_grad(|| self.critic.q(s, skill))
+    }
+}
+
+/// Every variable of a store by name, sorted.
+fn store_tensors(vs: &VarStore, prefix: &str) -> Vec<(String, Tensor)> {
+    let mut v: Vec<(String, Tensor)> = vs.variables().into_iter().map(|(n, t)| (format!("{prefix}{n}"), t)).collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+fn load_store(vs: &VarStore, reader: &StateReader, prefix: &str) -> Result<(), CheckpointError> {
+    let mut vars = vs.variables();
+    let names: Vec<String> = vars.keys().map(|n| format!("{prefix}{n}")).collect();
+    let mut pairs: Vec<(&str, &mut Tensor)> = names.iter().map(String::as_str).zip(vars.values_mut()).collect();
+    reader.copy_all(&mut pairs)
+}
+
+/// `actor.*`, `critic.*`, `target_critic.*`, `temperature.log_alpha`, the three optimisers
+/// (`opt.actor.*`, `opt.critic.*`, `opt.temperature.*`) and `critic_steps`.
+impl Checkpointable for SacAgent {
+    fn state_tensors(&self) -> Vec<(String, Tensor)> {
+        let mut out = store_tensors(&self.actor_vs, "actor.");
+        out.extend(store_tensors(&self.critic_vs, "critic."));
+        out.extend(store_tensors(&self.target_vs, "target_critic."));
+        out.extend(store_tensors(&self.temp_vs, "temperature."));
+        for (name, opt) in [("actor", &self.actor_opt), ("critic", &self.critic_opt), ("temperature", &self.temp_opt)] {
+            out.extend(opt.state_tensors().into_iter().map(|(n, t)| (format!("opt.{name}.{n}"), t)));
+        }
+        out.push(("critic_steps".into(), u64_tensor(self.critic_steps)));
+        out
+    }
+
+    fn load_state(&mut self, reader: &mut StateReader) -> Result<(), CheckpointError> {
+        // Check the names and shapes of every network before copying any.
+        let critic_steps = reader.get_u64("critic_steps")?;
+        for (vs, prefix) in [
+            (&self.actor_vs, "actor."),
+            (&self.critic_vs, "critic."),
+            (&self.target_vs, "target_critic."),
+            (&self.temp_vs, "temperature."),
+        ] {
+            for (name, t) in store_tensors(vs, prefix) {
+                reader.get_shaped(&name, &t.size())?;
+            }
+        }
+        for (prefix, opt) in
+            [("opt.actor.", &self.actor_opt), ("opt.critic.", &self.critic_opt), ("opt.temperature.", &self.temp_opt)]
+        {
+            for (name, t) in opt.state_tensors() {
+                reader.get_shaped(&format!("{prefix}{name}"), &t.size())?;
+            }
+        }
+        load_store(&self.actor_vs, reader, "actor.")?;
+        load_store(&self.critic_vs, reader, "critic.")?;
+        load_store(&self.target_vs, reader, "target_critic.")?;
+        load_store(&self.temp_vs, reader, "temperature.")?;
+        read_state(
+            reader,
+            &mut [
+                ("opt.actor.", &mut self.actor_opt),
+                ("opt.critic.", &mut self.critic_opt),
+                ("opt.temperature.", &mut self.temp_opt),
+            ],
+        )?;
+        self.critic_steps = critic_steps;
+        Ok(())
+    }
+}
+
+/// `[B]` float tensor helpers shared by the updates.
+pub(crate) fn scalar(t: &Tensor) -> f64 {
+    t.to_kind(Kind::Double).double_value(&[])
+}

@@ -1,0 +1,108 @@
+//! The SAC updates, each a function of the agent and a batch that returns its metrics
+//! (jaxrl/RLPD style; `reference-algorithm.md` §5.1, §5.2, §7.2 step 5).
+//!
+//! Randomness (the target policy's noise, the 2-of-10 target draw, the actor's noise) comes
+//! from torch's RNG; the `*_with` variants take it as arguments, for golden tests.
+
+use crate::agent::{SacAgent, scalar};
+use crate::ensemble::mean_over_members;
+use mosaud_core::{Metrics, SkillBatch};
+use mosaud_nn::polyak_update;
+use tch::{Kind, Tensor};
+
+/// One critic step on `batch` with fresh randomness, then the target update.
+pub fn critic_step(agent: &mut SacAgent, batch: &SkillBatch) -> Metrics {
+    let c = &agent.config;
+    let noise = Tensor::randn([batch.len() as i64, c.skill_dim as i64], (Kind::Float, batch.obs.device()));
+    let members =
+        Tensor::randperm(c.num_qs as i64, (Kind::Int64, batch.obs.device())).narrow(0, 0, c.num_min_qs as i64);
+    critic_step_with(agent, batch, &noise, &members)
+}
+
+/// The backup `y = r + γ·m·min_{j∈members} Q̄_j(s′, ã′)` with `ã′ = tanh(μ + σ·noise)` at s′
+/// (minus `γ·m·α·log π(ã′|s′)` only with `backup_entropy`), without gradients. `[B]`.
+pub fn critic_target(agent: &SacAgent, batch: &SkillBatch, next_noise: &Tensor, members: &Tensor) -> Tensor {
+    tch::no_grad(|| {
+        let (next_skill, next_log_prob) = agent.actor.dist(&batch.next_obs).sample_with_noise(next_noise);
+        let next_input = Tensor::cat(&[&batch.next_obs, &next_skill], 1);
+        let next_q = agent.target.forward_members(&next_input, members).amin(0, false);
+        let discount = &batch.masks * agent.config.gamma;
+        let mut y = &batch.rewards + &discount * next_q;
+        if agent.config.backup_entropy {
+            y -= discount * agent.log_alpha.exp() * next_log_prob;
+        }
+        y
+    })
+}
+
+/// One critic step with the given target noise `[B, Z]` and target members (int64 indices),
+/// then the Polyak update of the targets.
+pub fn critic_step_with(agent: &mut SacAgent, batch: &SkillBatch, next_noise: &Tensor, members: &Tensor) -> Metrics {
+    let y = critic_target(agent, batch, next_noise, members);
+    let q = agent.critic.q(&batch.obs, &batch.skills);
+    let loss = (&q - y.unsqueeze(0)).square().mean(Kind::Float);
+    agent.critic_opt.backward_step(&loss);
+    polyak_update(&agent.target_vs, &agent.critic_vs, 1.0 - agent.config.tau);
+    agent.critic_steps += 1;
+    let mut m = Metrics::new();
+    m.insert("training/critic_loss", scalar(&loss));
+    m.insert("training/q", scalar(&q.mean(Kind::Float)));
+    m
+}
+
+/// One actor step on `batch` with fresh noise. Returns `training/actor_loss`,
+/// `training/entropy` (−mean log π, what the temperature step needs).
+pub fn actor_step(agent: &mut SacAgent, batch: &SkillBatch) -> Metrics {
+    let noise = Tensor::randn([batch.len() as i64, agent.config.skill_dim as i64], (Kind::Float, batch.obs.device()));
+    actor_step_with(agent, batch, &noise)
+}
+
+/// One actor step with the given noise `[B, Z]`: loss = mean(α·log π(ã|s) − mean_e Q_e(s, ã)),
+/// α held fixed, the critics' weights not trained by it.
+pub fn actor_step_with(agent: &mut SacAgent, batch: &SkillBatch, noise: &Tensor) -> Metrics {
+    let alpha = agent.log_alpha.exp().detach();
+    let (skill, log_prob) = agent.actor.dist(&batch.obs).sample_with_noise(noise);
+    // The gradient flows through the critics to ã only: their weights sit this step out.
+    agent.critic_vs.freeze();
+    let q = mean_over_members(&agent.critic.q(&batch.obs, &skill));
+    let loss = (alpha * &log_prob - q).mean(Kind::Float);
+    agent.actor_opt.backward_step(&loss);
+    agent.critic_vs.unfreeze();
+    let mut m = Metrics::new();
+    m.insert("training/actor_loss", scalar(&loss));
+    m.insert("training/entropy", -scalar(&log_prob.mean(Kind::Float)));
+    m
+}
+
+/// One temperature step: loss = α·(entropy − target entropy).
+pub fn temperature_step(agent: &mut SacAgent, entropy: f64) -> Metrics {
+    let target = agent.config.target_entropy();
+    let loss = agent.log_alpha.exp() * (entropy - target);
+    agent.temp_opt.backward_step(&loss);
+    let mut m = Metrics::new();
+    m.insert("training/temperature_loss", scalar(&loss));
+    m.insert("training/temperature", agent.alpha());
+    m
+}
+
+/// One round (§7.2 step 5): a critic step (and target update) per minibatch in order, then
+/// one actor and one temperature step on the last minibatch. Metrics: the critic terms
+/// averaged over the round, the actor and temperature terms of its last steps.
+pub fn update_round(agent: &mut SacAgent, minibatches: &[SkillBatch]) -> Metrics {
+    let last = minibatches.last().expect("update_round: at least one minibatch");
+    let (mut loss, mut q) = (0.0, 0.0);
+    for b in minibatches {
+        let m = critic_step(agent, b);
+        loss += m.get("training/critic_loss").unwrap_or(f64::NAN);
+        q += m.get("training/q").unwrap_or(f64::NAN);
+    }
+    let n = minibatches.len() as f64;
+    let mut out = Metrics::new();
+    out.insert("training/critic_loss", loss / n);
+    out.insert("training/q", q / n);
+    let actor = actor_step(agent, last);
+    let entropy = actor.get("training/entropy").expect("actor_step reports the entropy");
+    out.extend(actor);
+    out.extend(temperature_step(agent, entropy));
+    out
+}
