@@ -11,7 +11,7 @@ use crate::checkpoint::{load_tensors, save_tensors};
 use mosaud_base::error::CheckpointError;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use tch::{Kind, Tensor};
+use tch::{Kind, Tensor, nn};
 
 /// Version of the layout written by [`write_state`]: the tensor [`FORMAT_TENSOR`] holds it.
 /// Files without it predate the tag and read as version 1.
@@ -105,6 +105,24 @@ impl StateReader {
         Ok(t)
     }
 
+    /// Checks that every tensor of `state` (names as a component's `state_tensors`, under the
+    /// current prefix) is present with its shape, so that a load can then copy without
+    /// failing half way.
+    pub fn check_all(&self, state: &[(String, Tensor)]) -> Result<(), CheckpointError> {
+        for (name, t) in state {
+            self.get_shaped(name, &t.size())?;
+        }
+        Ok(())
+    }
+
+    /// Copies every variable of `vs` from the tensor of the same name under `prefix`
+    /// (checked first: a failure changes nothing).
+    pub fn copy_var_store(&self, vs: &nn::VarStore, prefix: &str) -> Result<(), CheckpointError> {
+        let mut vars = var_store_tensors(vs, prefix);
+        let mut pairs: Vec<(&str, &mut Tensor)> = vars.iter_mut().map(|(n, t)| (n.as_str(), t)).collect();
+        self.copy_all(&mut pairs)
+    }
+
     /// Copies tensor `name` into `dst` (same shape required; converted to `dst`'s dtype and
     /// device), without gradient tracking.
     pub fn copy_into(&self, name: &str, dst: &mut Tensor) -> Result<(), CheckpointError> {
@@ -138,6 +156,14 @@ impl StateReader {
         }
         Ok(t.to_kind(Kind::Int64).reshape([1]).int64_value(&[0]) as u64)
     }
+}
+
+/// Every variable of a `VarStore` as `{prefix}{name}`, sorted by name (handles to the live
+/// tensors): the usual `state_tensors` of a network.
+pub fn var_store_tensors(vs: &nn::VarStore, prefix: &str) -> Vec<(String, Tensor)> {
+    let mut v: Vec<(String, Tensor)> = vs.variables().into_iter().map(|(n, t)| (format!("{prefix}{n}"), t)).collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
 }
 
 /// A counter as the one-element int64 tensor [`StateReader::get_u64`] reads.

@@ -1,8 +1,5 @@
-//! The network shape r̂, m̂ and both RND networks share (`reference-algorithm.md` §4), and
-//! the all-or-nothing checkpoint load their models use.
+//! The network shape r̂, m̂ and both RND networks share (`reference-algorithm.md` §4).
 
-use mosaud_core::CheckpointError;
-use mosaud_core::state::StateReader;
 use mosaud_nn::{Init, Mlp, MlpConfig};
 use tch::nn::{self, ModuleT};
 use tch::{Device, Tensor};
@@ -41,18 +38,6 @@ impl StateActionNet {
 
     /// The parameters by name, sorted (handles to the live tensors).
     pub fn parameters(&self) -> Vec<(String, Tensor)> {
-        let mut v: Vec<(String, Tensor)> = self.vs.variables().into_iter().collect();
-        v.sort_by(|a, b| a.0.cmp(&b.0));
-        v
+        mosaud_core::state::var_store_tensors(&self.vs, "")
     }
-}
-
-/// Checks that every tensor of `state` (names as a component's `state_tensors`, under the
-/// reader's current prefix) is present with its shape, so that a load can then copy without
-/// failing half way.
-pub(crate) fn check_all(reader: &StateReader, state: &[(String, Tensor)]) -> Result<(), CheckpointError> {
-    for (name, t) in state {
-        reader.get_shaped(name, &t.size())?;
-    }
-    Ok(())
 }

@@ -8,7 +8,7 @@
 //! part of their targets (see [`RewardMaskModel::update_round`]).
 
 use crate::config::ExploreConfig;
-use crate::net::{StateActionNet, check_all};
+use crate::net::StateActionNet;
 use mosaud_core::state::{Checkpointable, StateReader};
 use mosaud_core::{CheckpointError, Metrics, RewardModel, SkillBatch};
 use mosaud_nn::Adam;
@@ -166,7 +166,7 @@ impl Checkpointable for RewardMaskModel {
     }
 
     fn load_state(&mut self, reader: &mut StateReader) -> Result<(), CheckpointError> {
-        check_all(reader, &self.state_tensors())?;
+        reader.check_all(&self.state_tensors())?;
         let mut params = self.parameters();
         let mut pairs: Vec<(&str, &mut Tensor)> = params.iter_mut().map(|(n, t)| (n.as_str(), t)).collect();
         reader.copy_all(&mut pairs)?;

@@ -7,7 +7,7 @@
 //! by [`mosaud_core::OptimisticReward`]. Only f is trained (Adam), to regress g.
 
 use crate::config::ExploreConfig;
-use crate::net::{StateActionNet, check_all};
+use crate::net::StateActionNet;
 use mosaud_core::state::{Checkpointable, StateReader};
 use mosaud_core::{CheckpointError, Metrics, NoveltyBonus, SkillBatch};
 use mosaud_nn::Adam;
@@ -103,7 +103,7 @@ impl Checkpointable for Rnd {
     }
 
     fn load_state(&mut self, reader: &mut StateReader) -> Result<(), CheckpointError> {
-        check_all(reader, &self.state_tensors())?;
+        reader.check_all(&self.state_tensors())?;
         let mut params = self.predictor.parameters();
         params.extend(self.target.parameters());
         let mut pairs: Vec<(&str, &mut Tensor)> = params.iter_mut().map(|(n, t)| (n.as_str(), t)).collect();

@@ -4,7 +4,7 @@
 use crate::actor::Actor;
 use crate::config::SacConfig;
 use crate::ensemble::CriticEnsemble;
-use mosaud_core::state::{Checkpointable, StateReader, read_state, u64_tensor};
+use mosaud_core::state::{Checkpointable, StateReader, read_state, u64_tensor, var_store_tensors};
 use mosaud_core::{CheckpointError, SkillPolicy, ValueFunction};
 use mosaud_nn::Adam;
 use tch::nn::{self, VarStore};
@@ -119,28 +119,14 @@ impl ValueFunction for SacAgent {
     }
 }
 
-/// Every variable of a store by name, sorted.
-fn store_tensors(vs: &VarStore, prefix: &str) -> Vec<(String, Tensor)> {
-    let mut v: Vec<(String, Tensor)> = vs.variables().into_iter().map(|(n, t)| (format!("{prefix}{n}"), t)).collect();
-    v.sort_by(|a, b| a.0.cmp(&b.0));
-    v
-}
-
-fn load_store(vs: &VarStore, reader: &StateReader, prefix: &str) -> Result<(), CheckpointError> {
-    let mut vars = vs.variables();
-    let names: Vec<String> = vars.keys().map(|n| format!("{prefix}{n}")).collect();
-    let mut pairs: Vec<(&str, &mut Tensor)> = names.iter().map(String::as_str).zip(vars.values_mut()).collect();
-    reader.copy_all(&mut pairs)
-}
-
 /// `actor.*`, `critic.*`, `target_critic.*`, `temperature.log_alpha`, the three optimisers
 /// (`opt.actor.*`, `opt.critic.*`, `opt.temperature.*`) and `critic_steps`.
 impl Checkpointable for SacAgent {
     fn state_tensors(&self) -> Vec<(String, Tensor)> {
-        let mut out = store_tensors(&self.actor_vs, "actor.");
-        out.extend(store_tensors(&self.critic_vs, "critic."));
-        out.extend(store_tensors(&self.target_vs, "target_critic."));
-        out.extend(store_tensors(&self.temp_vs, "temperature."));
+        let mut out = var_store_tensors(&self.actor_vs, "actor.");
+        out.extend(var_store_tensors(&self.critic_vs, "critic."));
+        out.extend(var_store_tensors(&self.target_vs, "target_critic."));
+        out.extend(var_store_tensors(&self.temp_vs, "temperature."));
         for (name, opt) in [("actor", &self.actor_opt), ("critic", &self.critic_opt), ("temperature", &self.temp_opt)] {
             out.extend(opt.state_tensors().into_iter().map(|(n, t)| (format!("opt.{name}.{n}"), t)));
         }
@@ -149,29 +135,12 @@ impl Checkpointable for SacAgent {
     }
 
     fn load_state(&mut self, reader: &mut StateReader) -> Result<(), CheckpointError> {
-        // Check the names and shapes of every network before copying any.
-        let critic_steps = reader.get_u64("critic_steps")?;
-        for (vs, prefix) in [
-            (&self.actor_vs, "actor."),
-            (&self.critic_vs, "critic."),
-            (&self.target_vs, "target_critic."),
-            (&self.temp_vs, "temperature."),
-        ] {
-            for (name, t) in store_tensors(vs, prefix) {
-                reader.get_shaped(&name, &t.size())?;
-            }
-        }
-        for (prefix, opt) in
-            [("opt.actor.", &self.actor_opt), ("opt.critic.", &self.critic_opt), ("opt.temperature.", &self.temp_opt)]
-        {
-            for (name, t) in opt.state_tensors() {
-                reader.get_shaped(&format!("{prefix}{name}"), &t.size())?;
-            }
-        }
-        load_store(&self.actor_vs, reader, "actor.")?;
-        load_store(&self.critic_vs, reader, "critic.")?;
-        load_store(&self.target_vs, reader, "target_critic.")?;
-        load_store(&self.temp_vs, reader, "temperature.")?;
+        // Every network, optimiser and counter checked before anything is copied.
+        reader.check_all(&self.state_tensors())?;
+        reader.copy_var_store(&self.actor_vs, "actor.")?;
+        reader.copy_var_store(&self.critic_vs, "critic.")?;
+        reader.copy_var_store(&self.target_vs, "target_critic.")?;
+        reader.copy_var_store(&self.temp_vs, "temperature.")?;
         read_state(
             reader,
             &mut [
@@ -180,12 +149,12 @@ impl Checkpointable for SacAgent {
                 ("opt.temperature.", &mut self.temp_opt),
             ],
         )?;
-        self.critic_steps = critic_steps;
+        self.critic_steps = reader.get_u64("critic_steps")?;
         Ok(())
     }
 }
 
-/// `[B]` float tensor helpers shared by the updates.
+/// A 0-d tensor's value as f64 (metrics).
 pub(crate) fn scalar(t: &Tensor) -> f64 {
     t.to_kind(Kind::Double).double_value(&[])
 }

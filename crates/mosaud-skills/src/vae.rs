@@ -159,9 +159,7 @@ impl SkillVae {
 
     /// Every parameter, by name, sorted (what a checkpoint stores).
     pub fn named_tensors(&self) -> Vec<(String, Tensor)> {
-        let mut v: Vec<(String, Tensor)> = self.vs.variables().into_iter().collect();
-        v.sort_by(|a, b| a.0.cmp(&b.0));
-        v
+        mosaud_core::state::var_store_tensors(&self.vs, "")
     }
 
     /// Mutable access to the encoder's GRU (golden tests load torch weights into it).
@@ -177,10 +175,7 @@ impl Checkpointable for SkillVae {
     }
 
     fn load_state(&mut self, reader: &mut StateReader) -> Result<(), CheckpointError> {
-        let mut vars = self.vs.variables();
-        let mut pairs: Vec<(&str, &mut Tensor)> = vars.iter_mut().map(|(n, t)| (n.as_str(), t)).collect();
-        pairs.sort_by(|a, b| a.0.cmp(b.0));
-        reader.copy_all(&mut pairs)
+        reader.copy_var_store(&self.vs, "")
     }
 }
 
