@@ -32,6 +32,8 @@ pub enum ConfigError {
     Parse { path: PathBuf, message: String },
     #[error("config file {path}: field `{field}`: {message}")]
     Invalid { path: PathBuf, field: String, message: String },
+    #[error("--set {set}: {message}")]
+    Override { set: String, message: String },
 }
 
 /// Errors of checkpoint I/O; `Display` names the file.

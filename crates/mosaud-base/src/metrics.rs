@@ -36,6 +36,14 @@ impl Metrics {
         self.0.extend(other.0);
     }
 
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
     pub fn iter(&self) -> impl Iterator<Item = (&String, &f64)> {
         self.0.iter()
     }

@@ -81,6 +81,13 @@ fn run_generate(a: &GenerateArgs) -> Result<()> {
     spec.max_attempts = a.max_attempts;
     spec.end_marker = if a.timeouts { EndMarker::Timeout } else { EndMarker::Terminal };
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from(format!("data/{}.hdf5", set.name())));
+    generate_file(&spec, &out, a.timeouts)
+}
+
+/// Generates the dataset of `spec` into `out` (HDF5, atomically) with a progress bar, and
+/// prints the generation report.
+pub fn generate_file(spec: &GenerateSpec, out: &std::path::Path, timeouts: bool) -> Result<()> {
+    let set = spec.set;
     let total: usize = spec.schedule().iter().map(|&(_, n)| n).sum();
     let model =
         load_shared_model().context("loading the kitchen model (run `cargo xtask setup` if the assets are missing)")?;
@@ -90,17 +97,17 @@ fn run_generate(a: &GenerateArgs) -> Result<()> {
             .expect("valid template"),
     );
     let (dataset, meta, report) =
-        generate(&spec, model, &|| bar.inc(1)).with_context(|| format!("generating {}", set.name()))?;
+        generate(spec, model, &|| bar.inc(1)).with_context(|| format!("generating {}", set.name()))?;
     bar.finish_and_clear();
-    let options = WriteOptions { write_timeouts: a.timeouts, ..WriteOptions::default() };
-    write_d4rl(&out, &dataset, &meta, &options)?;
+    let options = WriteOptions { write_timeouts: timeouts, ..WriteOptions::default() };
+    write_d4rl(out, &dataset, &meta, &options)?;
     print_report(&report);
     println!(
         "wrote {} ({} rows, {} episodes, seed {})",
         out.display(),
         dataset.len(),
         dataset.episode_ends.len(),
-        a.seed
+        spec.seed
     );
     Ok(())
 }

@@ -1,12 +1,12 @@
 //! `mosaud`: the command line of the MoSAUD toolkit.
 
 mod data;
-mod demo;
 mod doctor;
 mod pretrain;
 mod sac;
 mod skills;
 mod subnormal_mode;
+mod train;
 
 use clap::{Parser, Subcommand};
 use tracing_subscriber::EnvFilter;
@@ -27,9 +27,6 @@ enum Command {
     /// Kitchen datasets: generate the scripted substitutes for kitchen-complete/-partial/-mixed,
     /// and report on any kitchen dataset file.
     Data(data::DataArgs),
-    /// Short end-to-end demo: simulate kitchen episodes in MuJoCo, then fit a small tch
-    /// network that predicts where the arm goes, and report its loss.
-    Demo(demo::DemoArgs),
     /// Report the linked libtorch and MuJoCo, threads, CUDA and the kitchen model (used by
     /// `cargo xtask doctor`).
     Doctor(doctor::DoctorArgs),
@@ -40,6 +37,11 @@ enum Command {
     Skills(skills::SkillsArgs),
     /// High-level SAC tools: benchmark the ten-critic update.
     Sac(sac::SacArgs),
+    /// Train online (SUPE): the high-level SAC over pretrained skills with optimistic
+    /// relabelling; generates the dataset and pretrains the skills first when they are
+    /// missing; resumes a run found in `online.out_dir`; SIGINT/SIGTERM stop it at the next
+    /// episode end with a checkpoint (exit 130/143).
+    Train(train::TrainArgs),
 }
 
 fn main() {
@@ -50,11 +52,11 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Data(args) => data::run(&args),
-        Command::Demo(args) => demo::run(&args),
         Command::Doctor(args) => doctor::run(&args),
         Command::Pretrain(args) => pretrain::run(&args),
         Command::Skills(args) => skills::run(&args),
         Command::Sac(args) => sac::run(&args),
+        Command::Train(args) => train::run(&args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

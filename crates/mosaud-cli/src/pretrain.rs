@@ -64,13 +64,19 @@ pub fn run(args: &PretrainArgs) -> Result<()> {
     if let Some(s) = args.steps {
         p.steps = s;
     }
-    let ctx = |field: &str| format!("config {}: {field}", args.config.display());
+    run_pretraining(&cfg, &args.config.display().to_string())?;
+    Ok(())
+}
+
+/// Pretrains (or resumes pretraining) as `cfg` says, with a progress bar; returns the
+/// checkpoint folder. `source` names where the config came from, for messages.
+pub fn run_pretraining(cfg: &MosaudConfig, source: &str) -> Result<PathBuf> {
+    let ctx = |field: &str| format!("config {source}: {field}");
     cfg.skills.validate().map_err(anyhow::Error::from).with_context(|| ctx("[skills]"))?;
     cfg.pretrain.validate().map_err(anyhow::Error::from).with_context(|| ctx("[pretrain]"))?;
     anyhow::ensure!(
         !cfg.pretrain.dataset.as_os_str().is_empty(),
-        "config {}: `pretrain.dataset` is not set; give the dataset file there or with --dataset",
-        args.config.display()
+        "config {source}: `pretrain.dataset` is not set; give the dataset file there or with --dataset"
     );
     // Before any torch work, so that libtorch's worker threads start with this mode.
     crate::subnormal_mode::set(cfg.pretrain.flush_subnormals, "`pretrain.flush_subnormals`");
@@ -113,8 +119,9 @@ pub fn run(args: &PretrainArgs) -> Result<()> {
     if let Some(r) = rows.last() {
         tracing::info!(step = r.step, val_nll = r.val_nll, val_kl = r.val_kl, "pretraining done");
     }
-    println!("{}", cfg.pretrain.out_dir.join(mosaud_skills::trainer::CHECKPOINT_DIR).display());
-    Ok(())
+    let dir = cfg.pretrain.out_dir.join(mosaud_skills::trainer::CHECKPOINT_DIR);
+    println!("{}", dir.display());
+    Ok(dir)
 }
 
 #[cfg(test)]

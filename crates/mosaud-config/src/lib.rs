@@ -22,10 +22,14 @@
 use mosaud_base::ConfigError;
 use mosaud_env::KitchenConfig;
 use mosaud_explore::ExploreConfig;
+use mosaud_online::OnlineConfig;
 use mosaud_sac::SacConfig;
 use mosaud_skills::{PretrainConfig, SkillsConfig};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+pub mod overrides;
+pub use overrides::apply_sets;
 
 /// `configs/<dataset>.toml`. Missing sections take their defaults (the reference values).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -46,6 +50,9 @@ pub struct MosaudConfig {
     /// `[explore]`: the reward model, mask model, RND bonus and relabelling.
     #[serde(default)]
     pub explore: ExploreConfig,
+    /// `[online]`: the online loop's schedule and run folder.
+    #[serde(default)]
+    pub online: OnlineConfig,
 }
 
 impl MosaudConfig {

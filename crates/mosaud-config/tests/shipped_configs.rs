@@ -39,7 +39,9 @@ fn each_dataset_file_equals_its_old_full_file() {
         let p = configs_dir().join(format!("{name}.toml"));
         let now = MosaudConfig::load(&p).unwrap_or_else(|e| panic!("{e}"));
         let full = FULL_COMPLETE.replace("kitchen-complete", name);
-        let before: MosaudConfig = parse_toml(Path::new("kitchen-complete-full.toml"), &full).unwrap();
+        let mut before: MosaudConfig = parse_toml(Path::new("kitchen-complete-full.toml"), &full).unwrap();
+        // The online sections came later; their only per-dataset key is the run folder.
+        before.online.out_dir = format!("runs/{name}/online").into();
         assert_eq!(now, before, "{name}");
         assert_eq!(now.pretrain.dataset, Path::new(&format!("data/{name}.hdf5")));
     }
@@ -58,7 +60,7 @@ fn dataset_files_hold_only_what_differs() {
             }
         }
         keys.sort();
-        assert_eq!(keys, ["env.tasks", "extends", "pretrain.dataset", "pretrain.out_dir"], "{name}");
+        assert_eq!(keys, ["env.tasks", "extends", "online.out_dir", "pretrain.dataset", "pretrain.out_dir"], "{name}");
         assert_eq!(table["extends"].as_str(), Some("base.toml"), "{name}");
     }
 }

@@ -13,12 +13,14 @@
 //! Shapes: `s [B, S]`, skills `[B, Z]` in tanh space (−1, 1), Q-values `[E, B]`.
 
 pub mod actor;
+pub mod actor_copy;
 pub mod agent;
 pub mod bench;
 pub mod config;
 pub mod ensemble;
 pub mod update;
 
+pub use actor_copy::{ActorCopy, FrozenGaussianMlp};
 pub use agent::SacAgent;
 pub use config::SacConfig;
 pub use ensemble::CriticEnsemble;

@@ -1,0 +1,186 @@
+//! `mosaud train`: the online phase (SUPE) end to end. Generates the dataset and pretrains the
+//! skills when they are missing, then trains online in `online.out_dir`, resuming a run that
+//! is there.
+
+use anyhow::{Context, Result, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use mosaud_config::{MosaudConfig, apply_sets};
+use mosaud_env::{TaskSelection, load_shared_model};
+use mosaud_online::{Finish, OnlinePreset, OnlineRun, Provenance, RunInputs, open_run_dir, train};
+use mosaud_skills::{Preset, load_skill_model};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum TrainPreset {
+    /// Every phase and two evaluations in well under a minute (pretraining: 30 steps).
+    Smoke,
+    /// About 45 minutes of online training on 2 CPU cores (pretraining: the cpu preset).
+    Cpu,
+    /// The reference: 300,000 env steps, UTD 20 × 4 rounds (pretraining: 1,000,000 steps).
+    Paper,
+}
+
+#[derive(clap::Args)]
+pub struct TrainArgs {
+    /// Run configuration (`configs/<dataset>.toml`).
+    #[arg(long)]
+    config: PathBuf,
+    /// Run size; it sets `[online]`'s schedule and, if the skills must be pretrained, the
+    /// pretraining length. Without it the config's values are used.
+    #[arg(long, value_enum)]
+    preset: Option<TrainPreset>,
+    /// Override any config key by its path, after the preset: `--set sac.tau=0.01
+    /// --set online.seed=2`. Repeatable; an unknown key is refused by name.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+}
+
+/// The config after the file, the preset and the `--set`s.
+fn resolve(args: &TrainArgs) -> Result<MosaudConfig> {
+    let mut cfg = MosaudConfig::load(&args.config)?;
+    if let Some(p) = args.preset {
+        let (online, pretrain) = match p {
+            TrainPreset::Smoke => (OnlinePreset::Smoke, Preset::Smoke),
+            TrainPreset::Cpu => (OnlinePreset::Cpu, Preset::Cpu),
+            TrainPreset::Paper => (OnlinePreset::Paper, Preset::Reference),
+        };
+        online.apply(&mut cfg.online);
+        pretrain.apply(&mut cfg.pretrain);
+    }
+    Ok(apply_sets(&cfg, &args.sets)?)
+}
+
+/// Generates `pretrain.dataset` when it is missing and names one of the generated datasets.
+fn ensure_dataset(cfg: &MosaudConfig) -> Result<()> {
+    let path = &cfg.pretrain.dataset;
+    if path.as_os_str().is_empty() {
+        bail!("`pretrain.dataset` is not set: name the dataset file in the config or with --set pretrain.dataset=…");
+    }
+    if path.exists() {
+        return Ok(());
+    }
+    let TaskSelection::Named(set) = cfg.env.tasks else {
+        bail!(
+            "the dataset {} (`pretrain.dataset`) does not exist; generate it with `mosaud data generate`",
+            path.display()
+        );
+    };
+    eprintln!("{} is missing: generating the scripted {} dataset", path.display(), set.name());
+    crate::data::generate_file(&mosaud_scripted::generate::GenerateSpec::new(set, 0), path, false)
+}
+
+pub fn run(args: &TrainArgs) -> Result<()> {
+    let cfg = resolve(args)?;
+    let source = args.config.display().to_string();
+    cfg.sac.validate().with_context(|| format!("config {source}"))?;
+    cfg.explore.validate().with_context(|| format!("config {source}"))?;
+    cfg.online.validate(cfg.skills.horizon).with_context(|| format!("config {source}"))?;
+    ensure_dataset(&cfg)?;
+    let skills_dir = cfg.pretrain.out_dir.join(mosaud_skills::trainer::CHECKPOINT_DIR);
+    let pretrained = mosaud_skills::checkpoint::read_meta(&skills_dir)?.map_or(0, |m| m.step);
+    if pretrained < cfg.pretrain.steps {
+        eprintln!(
+            "the skill checkpoint in {} has {pretrained} of {} pretraining steps: pretraining the skills first",
+            skills_dir.display(),
+            cfg.pretrain.steps
+        );
+        crate::pretrain::run_pretraining(&cfg, &source)?;
+    }
+    // Before any torch work, so that libtorch's worker threads start with this mode.
+    crate::subnormal_mode::set(cfg.pretrain.flush_subnormals, "`pretrain.flush_subnormals`");
+    if cfg.online.threads > 0 {
+        mosaud_core::torch_setup::set_torch_threads(cfg.online.threads);
+    }
+    let (vae, skill_meta) = load_skill_model(&skills_dir, tch::Device::Cpu)
+        .with_context(|| format!("loading the skill checkpoint {}", skills_dir.display()))?;
+    if !vae.config().same_model(&cfg.skills) {
+        bail!(
+            "the skill checkpoint {} was trained with another `[skills]` config than {source}; set `pretrain.out_dir` to a fresh folder to pretrain anew",
+            skills_dir.display()
+        );
+    }
+    let ds = mosaud_data::read_dataset(&cfg.pretrain.dataset)
+        .with_context(|| format!("reading `pretrain.dataset` = {}", cfg.pretrain.dataset.display()))?
+        .dataset;
+    let provenance = Provenance {
+        skills_weights_sha256: skill_meta.weights_sha256.clone(),
+        dataset_fingerprint: mosaud_skills::fingerprint::dataset_fingerprint(&ds),
+    };
+    let (offline, _) = mosaud_skills::labels_cached(&vae, &skill_meta.weights_sha256, &ds, &skills_dir.join("labels"))?;
+    let model = load_shared_model().context("loading the kitchen model (run `cargo xtask setup`)")?;
+    let run_dir = cfg.online.out_dir.clone();
+    std::fs::create_dir_all(&run_dir).with_context(|| format!("creating the run folder {}", run_dir.display()))?;
+    let mut run = OnlineRun::new(RunInputs {
+        online: cfg.online.clone(),
+        env: cfg.env.clone(),
+        sac: cfg.sac.clone(),
+        explore: cfg.explore.clone(),
+        vae,
+        offline,
+        model,
+    })?;
+    let (log, resumed) = open_run_dir(&mut run, &run_dir, &provenance)?;
+    let resolved = toml::to_string(&cfg).expect("configs serialise");
+    mosaud_core::atomic::atomic_write(&run_dir.join("config.toml"), resolved.as_bytes())?;
+    if let Some(m) = &resumed {
+        eprintln!("resuming {} at env step {} (skill step {})", run_dir.display(), m.env_step, m.skill_step);
+    }
+    let (interrupt, terminate) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
+    // A first SIGINT/SIGTERM asks for a stop at the next episode end; a second one ends the
+    // process at once (the last checkpoint stays as it is).
+    for (signal, flag, code) in
+        [(signal_hook::consts::SIGINT, &interrupt, 130), (signal_hook::consts::SIGTERM, &terminate, 143)]
+    {
+        signal_hook::flag::register_conditional_shutdown(signal, code, flag.clone())?;
+        signal_hook::flag::register(signal, flag.clone())?;
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    let finish = {
+        let bar = progress_bar(cfg.online.max_env_steps, run.counters().env_step);
+        let started = (std::time::Instant::now(), run.counters().env_step);
+        let mut on_step = |p: &mosaud_online::Progress| {
+            let signalled = interrupt.load(Ordering::SeqCst) || terminate.load(Ordering::SeqCst);
+            if signalled && !stop.swap(true, Ordering::SeqCst) {
+                bar.println("stop requested: finishing this episode, then writing a checkpoint");
+            }
+            bar.set_position(p.counters.env_step.min(p.max_env_steps));
+            let sps = (p.counters.env_step - started.1) as f64 / started.0.elapsed().as_secs_f64().max(1e-9);
+            let eval = p.last_eval_return.map_or("–".into(), |r| format!("{r:.2}"));
+            bar.set_message(format!("{sps:.0} env steps/s, last eval return {eval}"));
+        };
+        let f = train(&mut run, &run_dir, &log, &provenance, &stop, &mut on_step);
+        bar.finish();
+        f?
+    };
+    report(&run_dir, finish, run.counters().env_step);
+    match finish {
+        Finish::Done => Ok(()),
+        Finish::Stopped => std::process::exit(if terminate.load(Ordering::SeqCst) { 143 } else { 130 }),
+    }
+}
+
+fn progress_bar(total: u64, at: u64) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise} < {eta_precise}] {wide_bar} {pos}/{len} env steps {msg}",
+        )
+        .expect("static template"),
+    );
+    bar.set_position(at);
+    bar.reset_eta();
+    bar
+}
+
+fn report(run_dir: &Path, finish: Finish, env_step: u64) {
+    let what = match finish {
+        Finish::Done => "finished",
+        Finish::Stopped => "stopped (run the same command to continue)",
+    };
+    println!("online run {what} at env step {env_step}");
+    println!("  evaluation curve: {}", run_dir.join(mosaud_online::log::EVAL_FILE).display());
+    println!("  training metrics: {}", run_dir.join(mosaud_online::log::METRICS_FILE).display());
+    println!("  checkpoint:       {}", run_dir.join(mosaud_online::train::CHECKPOINT_DIR).display());
+}

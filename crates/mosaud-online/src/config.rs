@@ -1,0 +1,279 @@
+//! `[online]`: the online loop's schedule (`reference-algorithm.md` §6, §7). Defaults are the
+//! reference's kitchen values (the `paper` preset).
+
+use mosaud_base::config::ResumeRules;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// The online run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OnlineConfig {
+    /// Run folder: `config.toml`, `metrics.csv`, `eval.csv`, `checkpoint/`.
+    #[serde(default = "d_out_dir")]
+    pub out_dir: PathBuf,
+    /// Master seed: the training env's noise, torch's generator and the batch sampler get
+    /// streams derived from it; the eval env uses seed + 42.
+    #[serde(default = "d_seed")]
+    pub seed: u64,
+    /// Env steps of the whole run (may change on resume, to extend it).
+    #[serde(default = "d_max_env_steps")]
+    pub max_env_steps: u64,
+    /// Env steps of prior skills before SAC, RM (and dynamics) updates start.
+    #[serde(default = "d_start_training")]
+    pub start_training: u64,
+    /// Env step from which the RND predictor is updated (the bonus is added from
+    /// `start_training` on, from the untrained predictor).
+    #[serde(default = "d_rnd_start")]
+    pub rnd_start: u64,
+    /// Transitions per SAC minibatch.
+    #[serde(default = "d_batch_size")]
+    pub batch_size: usize,
+    /// Critic steps (minibatches) per update round.
+    #[serde(default = "d_utd")]
+    pub utd_ratio: usize,
+    /// Update rounds per skill step.
+    #[serde(default = "d_updates_per_step")]
+    pub updates_per_step: usize,
+    /// Share of offline (labelled, relabelled) rows in each minibatch.
+    #[serde(default = "d_offline_ratio")]
+    pub offline_ratio: f64,
+    /// Online replay capacity, in skill transitions.
+    #[serde(default = "d_replay_capacity")]
+    pub replay_capacity: usize,
+    /// Env steps between evaluations (env step 0 included).
+    #[serde(default = "d_eval_interval")]
+    pub eval_interval: u64,
+    #[serde(default = "d_eval_episodes")]
+    pub eval_episodes: usize,
+    /// Threads for the evaluation episodes (may change on resume).
+    #[serde(default = "d_eval_threads")]
+    pub eval_threads: usize,
+    /// Write a checkpoint at the first episode end after this many skill steps since the
+    /// last one (may change on resume).
+    #[serde(default = "d_checkpoint_every")]
+    pub checkpoint_every: u64,
+    /// Skill steps between rows of `metrics.csv` (may change on resume).
+    #[serde(default = "d_log_every")]
+    pub log_every: u64,
+    /// Torch intra-op threads; 0: libtorch's default (may change on resume).
+    #[serde(default)]
+    pub threads: usize,
+    /// `none` (SUPE: the actor picks every skill) or a planner's name (issue 16).
+    #[serde(default = "d_planner")]
+    pub planner: String,
+}
+
+fn d_out_dir() -> PathBuf {
+    PathBuf::from("runs/online")
+}
+fn d_seed() -> u64 {
+    1
+}
+fn d_max_env_steps() -> u64 {
+    300_000
+}
+fn d_start_training() -> u64 {
+    5_000
+}
+fn d_rnd_start() -> u64 {
+    10_000
+}
+fn d_batch_size() -> usize {
+    256
+}
+fn d_utd() -> usize {
+    20
+}
+fn d_updates_per_step() -> usize {
+    4
+}
+fn d_offline_ratio() -> f64 {
+    0.5
+}
+fn d_replay_capacity() -> usize {
+    300_000
+}
+fn d_eval_interval() -> u64 {
+    10_000
+}
+fn d_eval_episodes() -> usize {
+    10
+}
+fn d_eval_threads() -> usize {
+    2
+}
+fn d_checkpoint_every() -> u64 {
+    1_000
+}
+fn d_log_every() -> u64 {
+    100
+}
+fn d_planner() -> String {
+    "none".into()
+}
+
+impl Default for OnlineConfig {
+    fn default() -> Self {
+        toml::from_str("").expect("every field has a default")
+    }
+}
+
+impl ResumeRules for OnlineConfig {
+    const MAY_CHANGE_ON_RESUME: &'static [&'static str] =
+        &["max_env_steps", "eval_threads", "checkpoint_every", "log_every", "threads", "out_dir"];
+}
+
+/// A value out of range, naming the key.
+#[derive(Debug, thiserror::Error)]
+#[error("`online.{key}` = {value}: {why}")]
+pub struct InvalidOnlineConfig {
+    pub key: &'static str,
+    pub value: String,
+    pub why: String,
+}
+
+impl OnlineConfig {
+    /// Offline and online rows of one round: `(batch · utd · ratio, the rest)`.
+    pub fn round_rows(&self) -> (usize, usize) {
+        let total = self.batch_size * self.utd_ratio;
+        let offline = (total as f64 * self.offline_ratio).round() as usize;
+        (offline, total - offline)
+    }
+
+    /// Checks ranges; names the key. `horizon` is the skill length H (env steps per skill).
+    pub fn validate(&self, horizon: usize) -> Result<(), InvalidOnlineConfig> {
+        let bad = |key, value: &dyn std::fmt::Display, why: String| {
+            Err(InvalidOnlineConfig { key, value: value.to_string(), why })
+        };
+        let h = horizon as u64;
+        if self.batch_size == 0 || self.utd_ratio == 0 || self.updates_per_step == 0 {
+            return bad("batch_size / utd_ratio / updates_per_step", &"0", "must be at least 1".into());
+        }
+        if !(0.0..1.0).contains(&self.offline_ratio) {
+            return bad("offline_ratio", &self.offline_ratio, "must be in [0, 1)".into());
+        }
+        let (off, on) = self.round_rows();
+        if self.offline_ratio > 0.0 && (off % self.utd_ratio != 0 || on % self.utd_ratio != 0 || off != on) {
+            return bad(
+                "offline_ratio",
+                &self.offline_ratio,
+                format!("the interleaved batches need equal offline and online halves (here {off} and {on}): use 0.5"),
+            );
+        }
+        for (key, v) in [
+            ("start_training", self.start_training),
+            ("rnd_start", self.rnd_start),
+            ("eval_interval", self.eval_interval),
+        ] {
+            if v % h != 0 {
+                return bad(key, &v, format!("must be a multiple of the skill horizon {h}"));
+            }
+        }
+        if self.eval_interval == 0 {
+            return bad("eval_interval", &0, "must be at least one skill step".into());
+        }
+        if self.rnd_start < self.start_training {
+            return bad(
+                "rnd_start",
+                &self.rnd_start,
+                format!("must not be before start_training ({})", self.start_training),
+            );
+        }
+        if self.replay_capacity == 0 || self.eval_episodes == 0 || self.checkpoint_every == 0 || self.log_every == 0 {
+            return bad(
+                "replay_capacity / eval_episodes / checkpoint_every / log_every",
+                &"0",
+                "must be at least 1".into(),
+            );
+        }
+        if self.planner != "none" {
+            return bad(
+                "planner",
+                &self.planner,
+                "only \"none\" (SUPE) is built so far; the CEM planner is issue 16".into(),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Run sizes. Each sets the keys it names and leaves the rest of the config as it is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnlinePreset {
+    /// Every phase and two evaluations in well under a minute, for tests.
+    Smoke,
+    /// About 45 minutes of online training on 2 CPU cores.
+    Cpu,
+    /// The reference: 300,000 env steps, UTD 20 × 4 rounds.
+    Paper,
+}
+
+impl OnlinePreset {
+    pub fn apply(self, c: &mut OnlineConfig) {
+        match self {
+            OnlinePreset::Smoke => {
+                c.max_env_steps = 1_200;
+                c.start_training = 200;
+                c.rnd_start = 400;
+                c.batch_size = 32;
+                c.utd_ratio = 2;
+                c.updates_per_step = 1;
+                c.replay_capacity = 10_000;
+                c.eval_interval = 600;
+                c.eval_episodes = 2;
+                c.checkpoint_every = 70;
+                c.log_every = 10;
+            }
+            OnlinePreset::Cpu => {
+                // 15,000 skill steps of 6 critic steps (a fifth of the reference's env steps,
+                // 1/13 of its updates per skill step): what 2 cores do in about 45 minutes.
+                // Phases, batch size, offline ratio and every network number stay the
+                // reference's.
+                c.max_env_steps = 60_000;
+                c.batch_size = 256;
+                c.utd_ratio = 6;
+                c.updates_per_step = 1;
+                c.eval_interval = 5_000;
+                c.eval_episodes = 10;
+                c.checkpoint_every = 500;
+                c.log_every = 50;
+            }
+            OnlinePreset::Paper => {
+                let d = OnlineConfig::default();
+                c.max_env_steps = d.max_env_steps;
+                c.start_training = d.start_training;
+                c.rnd_start = d.rnd_start;
+                c.batch_size = d.batch_size;
+                c.utd_ratio = d.utd_ratio;
+                c.updates_per_step = d.updates_per_step;
+                c.replay_capacity = d.replay_capacity;
+                c.eval_interval = d.eval_interval;
+                c.eval_episodes = d.eval_episodes;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_reference_and_presets_validate() {
+        let c = OnlineConfig::default();
+        assert_eq!((c.max_env_steps, c.start_training, c.rnd_start), (300_000, 5_000, 10_000));
+        assert_eq!((c.batch_size, c.utd_ratio, c.updates_per_step, c.offline_ratio), (256, 20, 4, 0.5));
+        assert_eq!(c.round_rows(), (2_560, 2_560));
+        c.validate(4).unwrap();
+        for p in [OnlinePreset::Smoke, OnlinePreset::Cpu, OnlinePreset::Paper] {
+            let mut c = OnlineConfig::default();
+            p.apply(&mut c);
+            c.validate(4).unwrap_or_else(|e| panic!("{p:?}: {e}"));
+        }
+        let e = OnlineConfig { start_training: 5_001, ..c.clone() }.validate(4).unwrap_err().to_string();
+        assert!(e.contains("online.start_training"), "{e}");
+        let e = OnlineConfig { planner: "cem".into(), ..c }.validate(4).unwrap_err().to_string();
+        assert!(e.contains("online.planner") && e.contains("issue 16"), "{e}");
+    }
+}

@@ -1,0 +1,31 @@
+//! # mosaud-online
+//!
+//! The online phase of SUPE (and MoSAUD, once a planner is plugged in), following
+//! `reference-algorithm.md` §7: phases (prior skills, then SAC, then RND updates), one skill
+//! step in the reference's order, the 50/50 interleaved offline/online batches and the update
+//! counts, evaluation every `eval_interval` env steps, and checkpoints that a run resumes
+//! from bit for bit.
+//!
+//! - [`config`]: `[online]` ([`OnlineConfig`]) and the run-size presets.
+//! - [`replay`]: the online replay buffer of skill transitions.
+//! - [`batches`]: sampling and interleaving the offline and online halves of a SAC round.
+//! - [`eval`]: the evaluation protocol of §12.
+//! - [`run`]: [`OnlineRun`], the state and one skill step ([`OnlineRun::skill_step`]).
+//! - [`checkpoint`]: checkpoints between episodes and exact resume.
+//! - [`log`]: `metrics.csv` and `eval.csv`.
+//! - [`train`]: driving a run to its end, stop requests, divergence.
+
+pub mod batches;
+pub mod checkpoint;
+pub mod config;
+pub mod eval;
+pub mod log;
+pub mod replay;
+pub mod run;
+pub mod train;
+
+pub use checkpoint::{Provenance, RunCheckpointError, RunMeta};
+pub use config::{OnlineConfig, OnlinePreset};
+pub use replay::ReplayBuffer;
+pub use run::{Counters, OnlineRun, RunInputs, StepReport};
+pub use train::{Finish, Progress, TrainError, open_run_dir, train};

@@ -1,0 +1,84 @@
+//! The run's CSV files: `metrics.csv` (long format, `env_step,skill_step,name,value`: every
+//! metric under its namespace) and `eval.csv` (one row per evaluation). Both are
+//! deterministic (no timings), so a resumed run writes exactly the rows an uninterrupted one
+//! does; on resume the rows after the checkpoint are dropped.
+
+use crate::eval::EvalOutcome;
+use mosaud_core::atomic::atomic_write;
+use mosaud_core::{CheckpointError, Metrics};
+use mosaud_env::KitchenTask;
+use std::fs::OpenOptions;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+pub const METRICS_FILE: &str = "metrics.csv";
+pub const EVAL_FILE: &str = "eval.csv";
+const METRICS_HEADER: &str = "env_step,skill_step,name,value";
+
+/// Appends to the run folder's CSV files.
+#[derive(Debug, Clone)]
+pub struct RunLog {
+    dir: PathBuf,
+}
+
+fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CheckpointError + '_ {
+    move |source| CheckpointError::Write { path: path.to_path_buf(), source }
+}
+
+impl RunLog {
+    /// Opens the log of `dir`; keeps the rows up to `skill_step` (0: a fresh run, empty files).
+    pub fn open(dir: &Path, skill_step: u64) -> Result<Self, CheckpointError> {
+        for (file, header) in [(METRICS_FILE, METRICS_HEADER), (EVAL_FILE, eval_header().as_str())] {
+            let path = dir.join(file);
+            let kept: Vec<String> = match std::fs::read_to_string(&path) {
+                Ok(text) if skill_step > 0 => text
+                    .lines()
+                    .skip(1)
+                    // Complete rows (a killed run may leave half a line) at or before the step.
+                    .filter(|l| l.split(',').count() == header.split(',').count())
+                    .filter(|l| {
+                        l.split(',').nth(1).and_then(|s| s.parse::<u64>().ok()).is_some_and(|s| s <= skill_step)
+                    })
+                    .map(str::to_string)
+                    .collect(),
+                _ => Vec::new(),
+            };
+            let mut text = format!("{header}\n");
+            for l in kept {
+                text.push_str(&l);
+                text.push('\n');
+            }
+            atomic_write(&path, text.as_bytes())?;
+        }
+        Ok(Self { dir: dir.to_path_buf() })
+    }
+
+    fn append(&self, file: &str, text: &str) -> Result<(), CheckpointError> {
+        let path = self.dir.join(file);
+        let err = io_err(&path);
+        let mut f = OpenOptions::new().append(true).open(&path).map_err(&err)?;
+        f.write_all(text.as_bytes()).map_err(&err)
+    }
+
+    /// One row per metric.
+    pub fn metrics(&self, env_step: u64, skill_step: u64, m: &Metrics) -> Result<(), CheckpointError> {
+        let text: String = m.iter().map(|(k, v)| format!("{env_step},{skill_step},{k},{v}\n")).collect();
+        self.append(METRICS_FILE, &text)
+    }
+
+    /// One evaluation row (and its metrics in `metrics.csv`), taken at `env_step`.
+    pub fn eval(&self, env_step: u64, skill_step: u64, e: &EvalOutcome) -> Result<(), CheckpointError> {
+        let rates: Vec<String> = KitchenTask::ALL
+            .iter()
+            .map(|t| e.task_rates.iter().find(|(x, _)| x == t).map_or(String::new(), |(_, r)| r.to_string()))
+            .collect();
+        self.append(EVAL_FILE, &format!("{env_step},{skill_step},{},{}\n", e.mean_return, rates.join(",")))?;
+        self.metrics(env_step, skill_step, &e.metrics())
+    }
+}
+
+/// `env_step,skill_step,return` and each task's completion rate (empty for non-targets).
+fn eval_header() -> String {
+    let tasks: Vec<String> = KitchenTask::ALL.iter().map(|t| t.name().replace(' ', "_")).collect();
+    format!("env_step,skill_step,return,{}", tasks.join(","))
+}

@@ -1,0 +1,247 @@
+//! The online loop, one skill step at a time in the reference's order
+//! (`reference-algorithm.md` §7.1–§7.3). Read [`OnlineRun::skill_step`] top to bottom.
+
+use crate::batches::{gather, interleave, minibatches, step_sampler, uniform_indices};
+use crate::config::OnlineConfig;
+use crate::eval::{EvalOutcome, eval_seeds, evaluate_policy};
+use crate::replay::ReplayBuffer;
+use mosaud_base::seed::derive_seed;
+use mosaud_core::tanh_space::from_tanh;
+use mosaud_core::torch_setup::seed_torch;
+use mosaud_core::{Env, EnvError, Metrics, NoveltyBonus, RewardModel, SkillBatch, SkillModel, SkillPolicy};
+use mosaud_env::{KitchenConfig, KitchenEnv, RewardMode, execute_skill};
+use mosaud_explore::{Explore, ExploreConfig, add_bonus_online, relabel_offline_with_metrics};
+use mosaud_sac::update::update_round;
+use mosaud_sac::{SacAgent, SacConfig};
+use mosaud_skills::SkillVae;
+use mujoco_rs::prelude::MjModel;
+use std::sync::Arc;
+use tch::{Device, Tensor};
+
+/// Discount of the skill reward R = Σ_k γ^k r_k inside a skill (§7.2 step 2).
+const SKILL_GAMMA: f64 = 0.99;
+
+/// What the loop needs from outside: configs, the frozen skill model and its labels.
+pub struct RunInputs {
+    pub online: OnlineConfig,
+    /// `[env]`; the training env uses [`RewardMode::Training`], the eval env
+    /// [`RewardMode::Online`], whatever this says.
+    pub env: KitchenConfig,
+    pub sac: SacConfig,
+    pub explore: ExploreConfig,
+    pub vae: SkillVae,
+    /// Every labelled offline chunk (`mosaud_skills::labels_cached`).
+    pub offline: SkillBatch,
+    pub model: Arc<MjModel>,
+}
+
+/// Where the run is.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Env steps done (i of §7).
+    pub env_step: u64,
+    pub skill_step: u64,
+    /// Training episodes started.
+    pub episode: u64,
+}
+
+/// What one skill step reports.
+#[derive(Debug, Default)]
+pub struct StepReport {
+    /// Training metrics of this step's updates (empty before `start_training`).
+    pub training: Metrics,
+    /// `episode/return` and `episode/length` when an episode ended in this step.
+    pub episode: Option<Metrics>,
+    pub eval: Option<EvalOutcome>,
+    /// The env step `i` the evaluation was taken at (the step's start).
+    pub eval_env_step: u64,
+}
+
+/// The online run's whole state.
+pub struct OnlineRun {
+    pub(crate) cfg: OnlineConfig,
+    /// `[env]` as given.
+    pub(crate) env_config: KitchenConfig,
+    pub(crate) eval_env: KitchenConfig,
+    pub(crate) model: Arc<MjModel>,
+    pub(crate) env: KitchenEnv,
+    pub(crate) vae: SkillVae,
+    pub(crate) offline: SkillBatch,
+    pub(crate) agent: SacAgent,
+    pub(crate) explore: Explore,
+    pub(crate) replay: ReplayBuffer,
+    pub(crate) counters: Counters,
+    /// The observation the next skill starts from; `None` between episodes.
+    obs: Option<Vec<f32>>,
+    episode_return: f64,
+    episode_length: u64,
+}
+
+impl OnlineRun {
+    /// Fresh models from the run's seed (SAC first, then r̂/m̂ and RND).
+    pub fn new(inputs: RunInputs) -> Result<Self, EnvError> {
+        let RunInputs { online, env, sac, explore, vae, offline, model } = inputs;
+        let train_env = KitchenConfig { reward_mode: RewardMode::Training, ..env.clone() };
+        let eval_env = KitchenConfig { reward_mode: RewardMode::Online, ..env.clone() };
+        seed_torch(derive_seed(online.seed, "online/init"));
+        let agent = SacAgent::new(&sac, Device::Cpu);
+        let explore = mosaud_explore::build(&explore, Device::Cpu).map_err(|e| EnvError::Config(e.to_string()))?;
+        let replay = ReplayBuffer::new(online.replay_capacity, sac.obs_dim, sac.skill_dim, Device::Cpu);
+        Ok(Self {
+            env: KitchenEnv::with_model(model.clone(), train_env)?,
+            cfg: online,
+            env_config: env,
+            eval_env,
+            model,
+            vae,
+            offline,
+            agent,
+            explore,
+            replay,
+            counters: Counters::default(),
+            obs: None,
+            episode_return: 0.0,
+            episode_length: 0,
+        })
+    }
+
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    pub(crate) fn set_counters(&mut self, c: Counters) {
+        self.counters = c;
+        self.obs = None;
+    }
+
+    /// `[env]` as the run was given it.
+    pub fn train_env_config(&self) -> KitchenConfig {
+        self.env_config.clone()
+    }
+
+    pub fn config(&self) -> &OnlineConfig {
+        &self.cfg
+    }
+
+    pub fn agent(&self) -> &SacAgent {
+        &self.agent
+    }
+
+    pub fn replay(&self) -> &ReplayBuffer {
+        &self.replay
+    }
+
+    /// Between episodes: where a checkpoint can be taken and resumed exactly.
+    pub fn at_episode_boundary(&self) -> bool {
+        self.obs.is_none()
+    }
+
+    /// The run has done its last skill step (i > max_env_steps).
+    pub fn finished(&self) -> bool {
+        self.counters.env_step > self.cfg.max_env_steps
+    }
+
+    /// One skill step (§7.2).
+    pub fn skill_step(&mut self) -> Result<StepReport, EnvError> {
+        let c = self.cfg.clone();
+        let i = self.counters.env_step;
+        let mut report = StepReport::default();
+
+        // 0. A new episode: torch's generator restarts from (seed, episode), so a run resumed
+        //    at an episode boundary draws exactly what the uninterrupted run drew.
+        let obs = match self.obs.take() {
+            Some(obs) => obs,
+            None => {
+                seed_torch(derive_seed(c.seed, "online/torch") ^ self.counters.episode);
+                let seed = derive_seed(c.seed, "env/train").wrapping_add(self.counters.episode);
+                self.counters.episode += 1;
+                (self.episode_return, self.episode_length) = (0.0, 0);
+                self.env.reset(seed)?
+            }
+        };
+
+        // 1. Choose the skill: the VAE prior before `start_training`, then the SAC actor.
+        let s = Tensor::from_slice(&obs).unsqueeze(0);
+        let skill = if i < c.start_training { self.vae.prior_skill(&s, false) } else { self.agent.sample(&s) };
+        let skill: Vec<f32> = Vec::try_from(skill.squeeze_dim(0)).expect("f32 skill");
+
+        // 2–4. Execute it (sampled decoder actions, re-conditioned each step) and store it.
+        let vae = &self.vae;
+        let outcome = execute_skill(&mut self.env, &obs, &skill, vae.horizon(), SKILL_GAMMA, |o, _| {
+            let (o, z) = (Tensor::from_slice(o).unsqueeze(0), from_tanh(&Tensor::from_slice(&skill).unsqueeze(0)));
+            Vec::try_from(vae.act_latent(&o, &z, false).squeeze_dim(0)).expect("f32 action")
+        })?;
+        self.replay.push(&outcome.transition);
+        self.counters.env_step += outcome.steps.len() as u64;
+        self.counters.skill_step += 1;
+        self.episode_return += outcome.undiscounted_reward();
+        self.episode_length += outcome.steps.len() as u64;
+
+        // 5–6. SAC rounds on interleaved offline/online batches, then the RM on the last
+        //      round's bonus-free online half.
+        if i >= c.start_training {
+            report.training = self.update();
+        }
+        // 7. RND on the newest transition.
+        if i >= c.rnd_start {
+            report.training.extend(self.explore.novelty.update(&self.replay.newest()));
+        }
+        // 8. Evaluate.
+        if i.is_multiple_of(c.eval_interval) {
+            report.eval = Some(self.evaluate(i)?);
+            report.eval_env_step = i;
+        }
+        // 10. Episode end (truncation at 280 steps in the kitchen): reset at the next step.
+        if outcome.transition.done {
+            let mut m = Metrics::new();
+            m.insert("episode/return", self.episode_return);
+            m.insert("episode/length", self.episode_length as f64);
+            report.episode = Some(m);
+        } else {
+            self.obs = Some(outcome.transition.next_observation);
+        }
+        Ok(report)
+    }
+
+    /// §7.2 steps 5 and 6.
+    fn update(&mut self) -> Metrics {
+        let c = &self.cfg;
+        let (n_off, n_on) = c.round_rows();
+        let mut rng = step_sampler(c.seed, self.counters.skill_step);
+        let mut metrics = Metrics::new();
+        let mut last_online = None;
+        let xc = self.explore.reward.config().clone();
+        for _ in 0..c.updates_per_step {
+            let online = self.replay.gather(&uniform_indices(&mut rng, self.replay.len(), n_on));
+            let online_sac = add_bonus_online(&online, &self.explore, &xc);
+            let (batch, relabel_metrics) = if n_off == 0 {
+                (online_sac, Metrics::new())
+            } else {
+                let offline = gather(&self.offline, &uniform_indices(&mut rng, self.offline.len(), n_off));
+                let (offline, m) = relabel_offline_with_metrics(&offline, &self.explore, &xc);
+                (interleave(&offline, &online_sac), m)
+            };
+            metrics = update_round(&mut self.agent, &minibatches(&batch, c.utd_ratio));
+            metrics.extend(relabel_metrics);
+            last_online = Some(online);
+        }
+        // The RM: one r̂ and one m̂ step per minibatch-sized slice of the last round's online
+        // half (20 × 128 in the reference), on R itself: `online` never had the bonus added.
+        let online = last_online.expect("updates_per_step ≥ 1");
+        for slice in minibatches(&online, c.utd_ratio) {
+            metrics.extend(RewardModel::update(&mut self.explore.reward, &slice));
+        }
+        metrics
+    }
+
+    /// §12: the deterministic actor over sampled decoder actions on the eval env.
+    fn evaluate(&self, i: u64) -> Result<EvalOutcome, EnvError> {
+        let round = i / self.cfg.eval_interval;
+        let seeds = eval_seeds(self.cfg.seed, round, self.cfg.eval_episodes);
+        let actor = self.agent.actor_copy();
+        let mut outcome =
+            evaluate_policy(&self.model, &self.eval_env, &actor, &self.vae, &seeds, self.cfg.eval_threads)?;
+        outcome.round = round;
+        Ok(outcome)
+    }
+}

@@ -1,0 +1,130 @@
+//! Driving a run to its end: skill steps, the CSV logs, checkpoints between episodes, a stop
+//! request (SIGINT/SIGTERM) honoured at the next episode end, and divergence detection.
+
+use crate::checkpoint::{Provenance, RunCheckpointError, RunMeta};
+use crate::log::RunLog;
+use crate::run::{Counters, OnlineRun};
+use mosaud_core::{CheckpointError, EnvError, Metrics};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Name of the checkpoint folder inside the run folder.
+pub const CHECKPOINT_DIR: &str = "checkpoint";
+
+/// Where a diverged run can be continued from.
+#[derive(Debug)]
+pub struct LastCheckpoint(pub Option<PathBuf>);
+
+impl std::fmt::Display for LastCheckpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.0 {
+            Some(p) => write!(
+                f,
+                "The last good checkpoint is {} (rerun to continue from it, e.g. with a lower learning rate)",
+                p.display()
+            ),
+            None => write!(f, "No checkpoint was written yet: change the settings and start the run again"),
+        }
+    }
+}
+
+/// Why the run stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Finish {
+    /// `max_env_steps` reached.
+    Done,
+    /// A stop was requested; the checkpoint of the episode end where it stopped is written.
+    Stopped,
+}
+
+/// Shown to the progress callback after every skill step.
+#[derive(Debug, Clone, Copy)]
+pub struct Progress {
+    pub counters: Counters,
+    pub max_env_steps: u64,
+    /// The latest `evaluation/return`.
+    pub last_eval_return: Option<f64>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    #[error(transparent)]
+    Checkpoint(#[from] RunCheckpointError),
+    #[error(transparent)]
+    Io(#[from] CheckpointError),
+    #[error(
+        "`{metric}` is {value} at skill step {skill_step} (env step {env_step}): the run diverged and was stopped. {checkpoint}"
+    )]
+    Diverged { metric: String, value: f64, skill_step: u64, env_step: u64, checkpoint: LastCheckpoint },
+}
+
+/// Opens `run_dir` for `run`: resumes from its checkpoint when there is one, and opens the
+/// logs with the rows up to that point.
+pub fn open_run_dir(
+    run: &mut OnlineRun,
+    run_dir: &Path,
+    provenance: &Provenance,
+) -> Result<(RunLog, Option<RunMeta>), TrainError> {
+    let meta = run.resume(&run_dir.join(CHECKPOINT_DIR), provenance)?;
+    let log = RunLog::open(run_dir, meta.as_ref().map_or(0, |m| m.skill_step))?;
+    Ok((log, meta))
+}
+
+fn first_non_finite(m: &Metrics) -> Option<(String, f64)> {
+    m.iter().find(|(_, v)| !v.is_finite()).map(|(k, v)| (k.clone(), *v))
+}
+
+/// Runs skill steps until `max_env_steps` or a stop request.
+pub fn train(
+    run: &mut OnlineRun,
+    run_dir: &Path,
+    log: &RunLog,
+    provenance: &Provenance,
+    stop: &AtomicBool,
+    on_step: &mut dyn FnMut(&Progress),
+) -> Result<Finish, TrainError> {
+    let ckpt_dir = run_dir.join(CHECKPOINT_DIR);
+    let mut last_checkpoint = run.counters().skill_step;
+    let mut last_eval_return = None;
+    let log_every = run.config().log_every;
+    while !run.finished() {
+        let report = run.skill_step()?;
+        let c = run.counters();
+        if let Some((metric, value)) = first_non_finite(&report.training) {
+            return Err(TrainError::Diverged {
+                metric,
+                value,
+                skill_step: c.skill_step,
+                env_step: c.env_step,
+                checkpoint: LastCheckpoint(
+                    ckpt_dir.join(crate::checkpoint::META_FILE).exists().then(|| ckpt_dir.clone()),
+                ),
+            });
+        }
+        if c.skill_step.is_multiple_of(log_every) && !report.training.is_empty() {
+            log.metrics(c.env_step, c.skill_step, &report.training)?;
+        }
+        if let Some(m) = &report.episode {
+            log.metrics(c.env_step, c.skill_step, m)?;
+        }
+        if let Some(e) = &report.eval {
+            log.eval(report.eval_env_step, c.skill_step, e)?;
+            last_eval_return = Some(e.mean_return);
+        }
+        on_step(&Progress { counters: c, max_env_steps: run.config().max_env_steps, last_eval_return });
+        if run.at_episode_boundary() {
+            let stopping = stop.load(Ordering::SeqCst);
+            if stopping || c.skill_step - last_checkpoint >= run.config().checkpoint_every {
+                run.save_checkpoint(&ckpt_dir, provenance)?;
+                last_checkpoint = c.skill_step;
+            }
+            if stopping {
+                return Ok(Finish::Stopped);
+            }
+        }
+    }
+    run.save_checkpoint(&ckpt_dir, provenance)?;
+    Ok(Finish::Done)
+}
