@@ -64,6 +64,18 @@ impl SkillBatch {
         }
     }
 
+    /// The rows `idx` (an int64 tensor of row indices, any order, repeats allowed).
+    pub fn select_rows(&self, idx: &Tensor) -> Self {
+        let g = |t: &Tensor| t.index_select(0, idx);
+        Self {
+            obs: g(&self.obs),
+            skills: g(&self.skills),
+            rewards: g(&self.rewards),
+            masks: g(&self.masks),
+            next_obs: g(&self.next_obs),
+        }
+    }
+
     /// Concatenates batches row-wise.
     pub fn cat(parts: &[&SkillBatch]) -> Self {
         let c = |f: &dyn Fn(&SkillBatch) -> &Tensor| Tensor::cat(&parts.iter().map(|p| f(p)).collect::<Vec<_>>(), 0);
@@ -123,6 +135,9 @@ mod tests {
         let s = b.slice(1, 2);
         assert_eq!(s.rewards.size(), vec![2]);
         assert_eq!(s.rewards.double_value(&[0]), 1.0);
+        let picked = b.select_rows(&Tensor::from_slice(&[4i64, 0, 4]));
+        assert_eq!(Vec::<f32>::try_from(&picked.rewards).unwrap(), [4.0, 0.0, 4.0]);
+        assert_eq!(picked.next_obs.double_value(&[1, 0]), 1.0);
         let c = SkillBatch::cat(&[&s, &b]);
         assert_eq!(c.len(), 7);
         assert_eq!(c.next_obs.double_value(&[2, 0]), 1.0);

@@ -21,15 +21,7 @@ pub fn uniform_indices(rng: &mut SplitMix64, len: usize, n: usize) -> Vec<i64> {
 
 /// Rows `idx` of a batch held whole (the offline labelled chunks).
 pub fn gather(all: &SkillBatch, idx: &[i64]) -> SkillBatch {
-    let idx = Tensor::from_slice(idx).to_device(all.obs.device());
-    let g = |t: &Tensor| t.index_select(0, &idx);
-    SkillBatch {
-        obs: g(&all.obs),
-        skills: g(&all.skills),
-        rewards: g(&all.rewards),
-        masks: g(&all.masks),
-        next_obs: g(&all.next_obs),
-    }
+    all.select_rows(&Tensor::from_slice(idx).to_device(all.obs.device()))
 }
 
 /// Offline rows on even indices and online rows on odd ones (equal lengths).

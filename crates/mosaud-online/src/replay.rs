@@ -62,14 +62,17 @@ impl ReplayBuffer {
 
     /// The rows `idx` (each `< len`) as a batch.
     pub fn gather(&self, idx: &[i64]) -> SkillBatch {
-        let idx = Tensor::from_slice(idx).to_device(self.obs.device());
-        let g = |t: &Tensor| t.index_select(0, &idx);
+        self.as_batch().select_rows(&Tensor::from_slice(idx).to_device(self.obs.device()))
+    }
+
+    /// The whole storage as a batch (handles; rows past `len` are zeros).
+    fn as_batch(&self) -> SkillBatch {
         SkillBatch {
-            obs: g(&self.obs),
-            skills: g(&self.skills),
-            rewards: g(&self.rewards),
-            masks: g(&self.masks),
-            next_obs: g(&self.next_obs),
+            obs: self.obs.shallow_clone(),
+            skills: self.skills.shallow_clone(),
+            rewards: self.rewards.shallow_clone(),
+            masks: self.masks.shallow_clone(),
+            next_obs: self.next_obs.shallow_clone(),
         }
     }
 
