@@ -14,7 +14,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum TrainPreset {
-    /// Every phase and two evaluations in well under a minute (pretraining: 30 steps).
+    /// Every phase and three evaluations in well under a minute (pretraining: 30 steps).
     Smoke,
     /// About 45 minutes of online training on 2 CPU cores (pretraining: the cpu preset).
     Cpu,
@@ -121,7 +121,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         offline,
         model,
     })?;
-    let (log, resumed) = open_run_dir(&mut run, &run_dir, &provenance)?;
+    let (mut log, resumed) = open_run_dir(&mut run, &run_dir, &provenance)?;
     let resolved = toml::to_string(&cfg).expect("configs serialise");
     mosaud_core::atomic::atomic_write(&run_dir.join("config.toml"), resolved.as_bytes())?;
     if let Some(m) = &resumed {
@@ -150,7 +150,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             let eval = p.last_eval_return.map_or("–".into(), |r| format!("{r:.2}"));
             bar.set_message(format!("{sps:.0} env steps/s, last eval return {eval}"));
         };
-        let f = train(&mut run, &run_dir, &log, &provenance, &stop, &mut on_step);
+        let f = train(&mut run, &run_dir, &mut log, &provenance, &stop, &mut on_step);
         bar.finish();
         f?
     };
@@ -182,5 +182,9 @@ fn report(run_dir: &Path, finish: Finish, env_step: u64) {
     println!("online run {what} at env step {env_step}");
     println!("  evaluation curve: {}", run_dir.join(mosaud_online::log::EVAL_FILE).display());
     println!("  training metrics: {}", run_dir.join(mosaud_online::log::METRICS_FILE).display());
+    println!(
+        "  tensorboard:      tensorboard --logdir {}",
+        run_dir.join(mosaud_online::log::TENSORBOARD_DIR).display()
+    );
     println!("  checkpoint:       {}", run_dir.join(mosaud_online::train::CHECKPOINT_DIR).display());
 }

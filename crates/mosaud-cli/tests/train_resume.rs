@@ -77,6 +77,14 @@ fn a_killed_and_resumed_smoke_run_equals_an_uninterrupted_one() {
     ] {
         assert!(metrics.contains(&format!(",{name},")), "`{name}` missing from metrics.csv");
     }
+    let events: Vec<_> = std::fs::read_dir(a.join("tensorboard")).unwrap().flatten().collect();
+    assert!(
+        events
+            .iter()
+            .any(|e| e.file_name().to_string_lossy().contains("tfevents") && e.metadata().unwrap().len() > 1000),
+        "TensorBoard event file with scalars in {}",
+        a.join("tensorboard").display()
+    );
     // RND updates start at env step 400 (rnd_start), SAC at 200 (start_training).
     let first = |name: &str| {
         metrics

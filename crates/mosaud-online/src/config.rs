@@ -201,7 +201,8 @@ impl OnlineConfig {
 /// Run sizes. Each sets the keys it names and leaves the rest of the config as it is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum OnlinePreset {
-    /// Every phase and two evaluations in well under a minute, for tests.
+    /// Every phase and three evaluations (env steps 0, 600, 1,200) in well under a minute,
+    /// for tests.
     Smoke,
     /// About 45 minutes of online training on 2 CPU cores.
     Cpu,

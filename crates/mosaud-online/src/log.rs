@@ -1,24 +1,30 @@
-//! The run's CSV files: `metrics.csv` (long format, `env_step,skill_step,name,value`: every
-//! metric under its namespace) and `eval.csv` (one row per evaluation). Both are
-//! deterministic (no timings), so a resumed run writes exactly the rows an uninterrupted one
-//! does; on resume the rows after the checkpoint are dropped.
+//! The run's logs: `metrics.csv` (long format, `env_step,skill_step,name,value`: every
+//! metric under its namespace), `eval.csv` (one row per evaluation) and the same scalars as
+//! TensorBoard event files in `tensorboard/` (x = env step). The CSV files are deterministic
+//! (no timings), so a resumed run writes exactly the rows an uninterrupted one does; on
+//! resume their rows after the checkpoint are dropped. TensorBoard files are append-only: a
+//! resumed run starts a new one, and TensorBoard shows the newest value of a repeated step.
 
 use crate::eval::EvalOutcome;
 use mosaud_core::atomic::atomic_write;
 use mosaud_core::{CheckpointError, Metrics};
 use mosaud_env::KitchenTask;
-use std::fs::OpenOptions;
+use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use syntaxdot_summary::SummaryWriter;
 
 pub const METRICS_FILE: &str = "metrics.csv";
 pub const EVAL_FILE: &str = "eval.csv";
 const METRICS_HEADER: &str = "env_step,skill_step,name,value";
 
-/// Appends to the run folder's CSV files.
-#[derive(Debug, Clone)]
+pub const TENSORBOARD_DIR: &str = "tensorboard";
+
+/// Appends to the run folder's logs.
 pub struct RunLog {
     dir: PathBuf,
+    /// Unbuffered, so every event is in the file once written (the crate has no flush).
+    tensorboard: SummaryWriter<File>,
 }
 
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CheckpointError + '_ {
@@ -50,7 +56,13 @@ impl RunLog {
             }
             atomic_write(&path, text.as_bytes())?;
         }
-        Ok(Self { dir: dir.to_path_buf() })
+        // TensorBoard reads every `*.tfevents.*` file of the folder; one per session.
+        let tb_dir = dir.join(TENSORBOARD_DIR);
+        std::fs::create_dir_all(&tb_dir).map_err(io_err(&tb_dir))?;
+        let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_micros());
+        let path = tb_dir.join(format!("events.out.tfevents.{stamp}.mosaud"));
+        let tensorboard = File::create(&path).and_then(SummaryWriter::new).map_err(io_err(&path))?;
+        Ok(Self { dir: dir.to_path_buf(), tensorboard })
     }
 
     fn append(&self, file: &str, text: &str) -> Result<(), CheckpointError> {
@@ -60,14 +72,19 @@ impl RunLog {
         f.write_all(text.as_bytes()).map_err(&err)
     }
 
-    /// One row per metric.
-    pub fn metrics(&self, env_step: u64, skill_step: u64, m: &Metrics) -> Result<(), CheckpointError> {
+    /// One row per metric, and each as a TensorBoard scalar.
+    pub fn metrics(&mut self, env_step: u64, skill_step: u64, m: &Metrics) -> Result<(), CheckpointError> {
         let text: String = m.iter().map(|(k, v)| format!("{env_step},{skill_step},{k},{v}\n")).collect();
-        self.append(METRICS_FILE, &text)
+        self.append(METRICS_FILE, &text)?;
+        let tb = self.dir.join(TENSORBOARD_DIR);
+        for (k, v) in m.iter() {
+            self.tensorboard.write_scalar(k.as_str(), env_step as i64, *v as f32).map_err(io_err(&tb))?;
+        }
+        Ok(())
     }
 
     /// One evaluation row (and its metrics in `metrics.csv`), taken at `env_step`.
-    pub fn eval(&self, env_step: u64, skill_step: u64, e: &EvalOutcome) -> Result<(), CheckpointError> {
+    pub fn eval(&mut self, env_step: u64, skill_step: u64, e: &EvalOutcome) -> Result<(), CheckpointError> {
         let rates: Vec<String> = KitchenTask::ALL
             .iter()
             .map(|t| e.task_rates.iter().find(|(x, _)| x == t).map_or(String::new(), |(_, r)| r.to_string()))

@@ -80,7 +80,7 @@ fn first_non_finite(m: &Metrics) -> Option<(String, f64)> {
 pub fn train(
     run: &mut OnlineRun,
     run_dir: &Path,
-    log: &RunLog,
+    log: &mut RunLog,
     provenance: &Provenance,
     stop: &AtomicBool,
     on_step: &mut dyn FnMut(&Progress),
