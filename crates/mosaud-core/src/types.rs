@@ -43,6 +43,21 @@ impl SkillBatch {
         }
     }
 
+    /// A batch of random rows from torch's RNG, for tests and benchmarks: observations
+    /// standard normal, skills uniform in (−0.99, 0.99) (inside tanh space), rewards uniform in
+    /// [0, 4) (the kitchen's skill rewards are non-negative), masks 1.
+    pub fn random(rows: usize, obs_dim: usize, skill_dim: usize, device: Device) -> Self {
+        let (b, s, z) = (rows as i64, obs_dim as i64, skill_dim as i64);
+        let o = (Kind::Float, device);
+        Self {
+            obs: Tensor::randn([b, s], o),
+            skills: Tensor::rand([b, z], o) * 1.98 - 0.99,
+            rewards: Tensor::rand([b], o) * 4.0,
+            masks: Tensor::ones([b], o),
+            next_obs: Tensor::randn([b, s], o),
+        }
+    }
+
     /// Number of rows `B`.
     pub fn len(&self) -> usize {
         self.obs.size()[0] as usize

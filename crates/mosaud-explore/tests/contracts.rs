@@ -7,18 +7,6 @@ use mosaud_core::{NoveltyBonus, OptimisticReward, RewardModel, SkillBatch};
 use mosaud_explore::{Explore, ExploreConfig, RelabelType, add_bonus_online, build, relabel_offline};
 use tch::{Device, Kind, Tensor};
 
-fn random_batch(rows: i64, c: &ExploreConfig) -> SkillBatch {
-    let (s, z) = (c.obs_dim as i64, c.skill_dim as i64);
-    let opts = (Kind::Float, Device::Cpu);
-    SkillBatch {
-        obs: Tensor::randn([rows, s], opts),
-        skills: Tensor::rand([rows, z], opts) * 1.98 - 0.99,
-        rewards: Tensor::rand([rows], opts) * 2.0,
-        masks: Tensor::ones([rows], opts),
-        next_obs: Tensor::randn([rows, s], opts),
-    }
-}
-
 fn small() -> ExploreConfig {
     ExploreConfig {
         reward_hidden: vec![32; 3],
@@ -49,7 +37,7 @@ fn assert_same_state(a: &dyn Checkpointable, b: &dyn Checkpointable, what: &str)
 fn the_bonus_never_reaches_the_rm_targets() {
     let c = small();
     let mut ex: Explore = build(&c, Device::Cpu).unwrap();
-    let online = random_batch(c.rm_batch_size() as i64, &c);
+    let online = SkillBatch::random(c.rm_batch_size(), c.obs_dim, c.skill_dim, Device::Cpu);
     let rewards_before = online.rewards.copy();
     let with_bonus = add_bonus_online(&online, &ex, &c);
     // The SAC batch got the bonus, the sampled batch kept R.
@@ -80,7 +68,7 @@ fn the_bonus_never_reaches_the_rm_targets() {
     assert_eq!(ex.reward.step_counts(), (c.rm_slices as u64, c.rm_slices as u64));
 
     // r̂ itself carries no bonus: offline relabelling without RND is exactly r̂.
-    let off = random_batch(16, &c);
+    let off = SkillBatch::random(16, c.obs_dim, c.skill_dim, Device::Cpu);
     let no_rnd = ExploreConfig { use_rnd_offline: false, ..c.clone() };
     let plain = relabel_offline(&off, &ex, &no_rnd);
     assert!(plain.rewards.equal(&ex.reward.reward(&off.obs, &off.skills)));
@@ -92,7 +80,7 @@ fn the_bonus_never_reaches_the_rm_targets() {
 fn relabelled_masks_are_soft_and_gt_keeps_the_chunks_labels() {
     let c = small();
     let ex = build(&c, Device::Cpu).unwrap();
-    let off = random_batch(64, &c);
+    let off = SkillBatch::random(64, c.obs_dim, c.skill_dim, Device::Cpu);
     let r = relabel_offline(&off, &ex, &c);
     let (lo, hi) = (r.masks.min().double_value(&[]), r.masks.max().double_value(&[]));
     assert!(lo > 0.0 && hi < 1.0 && hi > lo, "soft sigmoid masks, got [{lo}, {hi}]");
@@ -111,7 +99,7 @@ fn the_rnd_target_stays_frozen_and_the_predictor_learns() {
     let target0: Vec<Tensor> = ex.novelty.target_parameters().into_iter().map(|(_, t)| t.copy()).collect();
     let pred0: Vec<Tensor> = ex.novelty.predictor_parameters().into_iter().map(|(_, t)| t.copy()).collect();
     assert!(ex.novelty.target_parameters().iter().all(|(_, t)| !t.requires_grad()));
-    let newest = random_batch(1, &c);
+    let newest = SkillBatch::random(1, c.obs_dim, c.skill_dim, Device::Cpu);
     let b0 = ex.novelty.novelty(&newest.obs, &newest.skills).double_value(&[0]);
     for _ in 0..50 {
         ex.novelty.update(&newest);
@@ -131,8 +119,8 @@ fn checkpoints_round_trip_exactly() {
     tch::manual_seed(7);
     let c = ExploreConfig::default();
     let mut a = build(&c, Device::Cpu).unwrap();
-    a.reward.update_round(&random_batch(c.rm_batch_size() as i64, &c)).unwrap();
-    a.novelty.update(&random_batch(1, &c));
+    a.reward.update_round(&SkillBatch::random(c.rm_batch_size(), c.obs_dim, c.skill_dim, Device::Cpu)).unwrap();
+    a.novelty.update(&SkillBatch::random(1, c.obs_dim, c.skill_dim, Device::Cpu));
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("explore.safetensors");
     write_state(&path, &[("rm.", &a.reward), ("rnd.", &a.novelty)], vec![]).unwrap();
@@ -142,13 +130,13 @@ fn checkpoints_round_trip_exactly() {
     read_state(&mut r, &mut [("rm.", &mut b.reward), ("rnd.", &mut b.novelty)]).unwrap();
     assert_same_state(&a.reward, &b.reward, "RM after load");
     assert_same_state(&a.novelty, &b.novelty, "RND after load");
-    let q = random_batch(32, &c);
+    let q = SkillBatch::random(32, c.obs_dim, c.skill_dim, Device::Cpu);
     assert!(a.optimistic(&q.obs, &q.skills).equal(&b.optimistic(&q.obs, &q.skills)));
     assert!(a.reward.mask(&q.obs, &q.skills).equal(&b.reward.mask(&q.obs, &q.skills)));
 
     // The next updates are identical too (the Adam moments and step counts came along).
-    let online = random_batch(c.rm_batch_size() as i64, &c);
-    let newest = random_batch(1, &c);
+    let online = SkillBatch::random(c.rm_batch_size(), c.obs_dim, c.skill_dim, Device::Cpu);
+    let newest = SkillBatch::random(1, c.obs_dim, c.skill_dim, Device::Cpu);
     assert_eq!(a.reward.update_round(&online).unwrap(), b.reward.update_round(&online).unwrap());
     assert_eq!(a.novelty.update(&newest), b.novelty.update(&newest));
     assert_same_state(&a.reward, &b.reward, "RM after the next round");
@@ -181,7 +169,8 @@ fn a_bad_checkpoint_is_named_and_changes_nothing() {
 fn bad_batch_sizes_and_configs_are_named() {
     let c = small();
     let mut ex = build(&c, Device::Cpu).unwrap();
-    let e = ex.reward.update_round(&random_batch(31, &c)).unwrap_err().to_string();
+    let e =
+        ex.reward.update_round(&SkillBatch::random(31, c.obs_dim, c.skill_dim, Device::Cpu)).unwrap_err().to_string();
     assert!(e.contains("31 rows") && e.contains("explore.rm_slices") && e.contains("explore.rm_slice_size"), "{e}");
     let e = build(&ExploreConfig { rnd_feature_dim: 0, ..c }, Device::Cpu).err().unwrap().to_string();
     assert!(e.contains("`explore.rnd_feature_dim` = 0"), "{e}");

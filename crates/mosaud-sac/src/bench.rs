@@ -118,18 +118,6 @@ impl EagerCritics {
     }
 }
 
-fn random_batch(c: &SacConfig, b: usize, device: Device) -> SkillBatch {
-    let (b, s, z) = (b as i64, c.obs_dim as i64, c.skill_dim as i64);
-    let o = (Kind::Float, device);
-    SkillBatch {
-        obs: Tensor::randn([b, s], o),
-        skills: Tensor::rand([b, z], o) * 2.0 - 1.0,
-        rewards: Tensor::rand([b], o) * 4.0,
-        masks: Tensor::ones([b], o),
-        next_obs: Tensor::randn([b, s], o),
-    }
-}
-
 fn time(f: impl FnOnce()) -> f64 {
     let t = Instant::now();
     f();
@@ -140,8 +128,9 @@ fn time(f: impl FnOnce()) -> f64 {
 pub fn run_bench(config: &SacConfig, opts: &BenchOptions) -> BenchReport {
     let mut agent = SacAgent::new(config, opts.device);
     let mut eager = EagerCritics::new(config, opts.device);
-    let batches: Vec<SkillBatch> =
-        (0..opts.utd.max(1)).map(|_| random_batch(config, opts.batch, opts.device)).collect();
+    let batches: Vec<SkillBatch> = (0..opts.utd.max(1))
+        .map(|_| SkillBatch::random(opts.batch, config.obs_dim, config.skill_dim, opts.device))
+        .collect();
     for _ in 0..opts.warmup {
         critic_step(&mut agent, &batches[0]);
         eager.step(&agent, &batches[0]);

@@ -16,24 +16,12 @@ fn small() -> SacConfig {
     }
 }
 
-fn random_batch(b: i64, c: &SacConfig) -> SkillBatch {
-    let (s, z) = (c.obs_dim as i64, c.skill_dim as i64);
-    let opts = (Kind::Float, Device::Cpu);
-    SkillBatch {
-        obs: Tensor::randn([b, s], opts),
-        skills: Tensor::rand([b, z], opts) * 2.0 - 1.0,
-        rewards: Tensor::randn([b], opts),
-        masks: Tensor::ones([b], opts),
-        next_obs: Tensor::randn([b, s], opts),
-    }
-}
-
 #[test]
 fn a_restored_agent_continues_exactly() {
     tch::manual_seed(3);
     let c = small();
     let mut a = SacAgent::new(&c, Device::Cpu);
-    let batch = random_batch(64, &c);
+    let batch = SkillBatch::random(64, c.obs_dim, c.skill_dim, Device::Cpu);
     for _ in 0..3 {
         update_round(&mut a, &[batch.slice(0, 32), batch.slice(32, 32)]);
     }
