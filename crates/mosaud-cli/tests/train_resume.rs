@@ -77,6 +77,10 @@ fn a_killed_and_resumed_smoke_run_equals_an_uninterrupted_one() {
     ] {
         assert!(metrics.contains(&format!(",{name},")), "`{name}` missing from metrics.csv");
     }
+    let perf = read(a.join("perf.csv"));
+    for name in ["perf/act_and_env_s", "perf/sac_and_rm_s", "perf/rnd_s", "perf/eval_s", "perf/sps"] {
+        assert!(perf.contains(&format!(",{name},")), "`{name}` missing from perf.csv");
+    }
     let events: Vec<_> = std::fs::read_dir(a.join("tensorboard")).unwrap().flatten().collect();
     assert!(
         events

@@ -1,6 +1,6 @@
 //! The run's logs: `metrics.csv` (long format, `env_step,skill_step,name,value`: every
 //! metric under its namespace), `eval.csv` (one row per evaluation) and the same scalars as
-//! TensorBoard event files in `tensorboard/` (x = env step). The CSV files are deterministic
+//! TensorBoard event files in `tensorboard/` (x = env step); wall times go to `perf.csv`. The CSV files are deterministic
 //! (no timings), so a resumed run writes exactly the rows an uninterrupted one does; on
 //! resume their rows after the checkpoint are dropped. TensorBoard files are append-only: a
 //! resumed run starts a new one, and TensorBoard shows the newest value of a repeated step.
@@ -16,6 +16,8 @@ use syntaxdot_summary::SummaryWriter;
 
 pub const METRICS_FILE: &str = "metrics.csv";
 pub const EVAL_FILE: &str = "eval.csv";
+/// Wall times (`perf/*`), same layout as `metrics.csv`; not deterministic.
+pub const PERF_FILE: &str = "perf.csv";
 const METRICS_HEADER: &str = "env_step,skill_step,name,value";
 
 pub const TENSORBOARD_DIR: &str = "tensorboard";
@@ -34,7 +36,9 @@ fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CheckpointError + '_ {
 impl RunLog {
     /// Opens the log of `dir`; keeps the rows up to `skill_step` (0: a fresh run, empty files).
     pub fn open(dir: &Path, skill_step: u64) -> Result<Self, CheckpointError> {
-        for (file, header) in [(METRICS_FILE, METRICS_HEADER), (EVAL_FILE, eval_header().as_str())] {
+        for (file, header) in
+            [(METRICS_FILE, METRICS_HEADER), (PERF_FILE, METRICS_HEADER), (EVAL_FILE, eval_header().as_str())]
+        {
             let path = dir.join(file);
             let kept: Vec<String> = match std::fs::read_to_string(&path) {
                 Ok(text) if skill_step > 0 => text
@@ -74,8 +78,17 @@ impl RunLog {
 
     /// One row per metric, and each as a TensorBoard scalar.
     pub fn metrics(&mut self, env_step: u64, skill_step: u64, m: &Metrics) -> Result<(), CheckpointError> {
+        self.rows(METRICS_FILE, env_step, skill_step, m)
+    }
+
+    /// Wall-time metrics (`perf/*`) into `perf.csv` and TensorBoard.
+    pub fn perf(&mut self, env_step: u64, skill_step: u64, m: &Metrics) -> Result<(), CheckpointError> {
+        self.rows(PERF_FILE, env_step, skill_step, m)
+    }
+
+    fn rows(&mut self, file: &str, env_step: u64, skill_step: u64, m: &Metrics) -> Result<(), CheckpointError> {
         let text: String = m.iter().map(|(k, v)| format!("{env_step},{skill_step},{k},{v}\n")).collect();
-        self.append(METRICS_FILE, &text)?;
+        self.append(file, &text)?;
         let tb = self.dir.join(TENSORBOARD_DIR);
         for (k, v) in m.iter() {
             self.tensorboard.write_scalar(k.as_str(), env_step as i64, *v as f32).map_err(io_err(&tb))?;

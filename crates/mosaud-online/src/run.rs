@@ -16,6 +16,7 @@ use mosaud_sac::{SacAgent, SacConfig};
 use mosaud_skills::SkillVae;
 use mujoco_rs::prelude::MjModel;
 use std::sync::Arc;
+use std::time::Instant;
 use tch::{Device, Tensor};
 
 /// Discount of the skill reward R = Σ_k γ^k r_k inside a skill (§7.2 step 2).
@@ -55,6 +56,9 @@ pub struct StepReport {
     pub eval: Option<EvalOutcome>,
     /// The env step `i` the evaluation was taken at (the step's start).
     pub eval_env_step: u64,
+    /// Wall time of this step's parts (`perf/*_s`; not deterministic, so kept out of
+    /// `metrics.csv`).
+    pub perf: Metrics,
 }
 
 /// The online run's whole state.
@@ -160,6 +164,12 @@ impl OnlineRun {
             }
         };
 
+        let mut clock = Instant::now();
+        let mut lap = |report: &mut StepReport, name: &str| {
+            report.perf.insert(format!("perf/{name}_s"), clock.elapsed().as_secs_f64());
+            clock = Instant::now();
+        };
+
         // 1. Choose the skill: the VAE prior before `start_training`, then the SAC actor.
         let s = Tensor::from_slice(&obs).unsqueeze(0);
         let skill = if i < c.start_training { self.vae.prior_skill(&s, false) } else { self.agent.sample(&s) };
@@ -176,20 +186,24 @@ impl OnlineRun {
         self.counters.skill_step += 1;
         self.episode_return += outcome.undiscounted_reward();
         self.episode_length += outcome.steps.len() as u64;
+        lap(&mut report, "act_and_env");
 
         // 5–6. SAC rounds on interleaved offline/online batches, then the RM on the last
         //      round's bonus-free online half.
         if i >= c.start_training {
             report.training = self.update();
+            lap(&mut report, "sac_and_rm");
         }
         // 7. RND on the newest transition.
         if i >= c.rnd_start {
             report.training.extend(self.explore.novelty.update(&self.replay.newest()));
+            lap(&mut report, "rnd");
         }
         // 8. Evaluate.
         if i.is_multiple_of(c.eval_interval) {
             report.eval = Some(self.evaluate(i)?);
             report.eval_env_step = i;
+            lap(&mut report, "eval");
         }
         // 10. Episode end (truncation at 280 steps in the kitchen): reset at the next step.
         if outcome.transition.done {

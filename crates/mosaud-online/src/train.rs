@@ -89,9 +89,27 @@ pub fn train(
     let mut last_checkpoint = run.counters().skill_step;
     let mut last_eval_return = None;
     let log_every = run.config().log_every;
+    // Wall time of each part summed over the log window, and the window's start.
+    let mut perf = std::collections::BTreeMap::<String, f64>::new();
+    let mut window = (std::time::Instant::now(), run.counters());
     while !run.finished() {
         let report = run.skill_step()?;
         let c = run.counters();
+        for (k, v) in report.perf.iter() {
+            *perf.entry(k.clone()).or_default() += v;
+        }
+        if c.skill_step.is_multiple_of(log_every) {
+            let steps = (c.skill_step - window.1.skill_step).max(1) as f64;
+            let secs = window.0.elapsed().as_secs_f64();
+            let mut m = Metrics::new();
+            for (k, v) in std::mem::take(&mut perf) {
+                m.insert(k, v / steps);
+            }
+            m.insert("perf/skill_step_s", secs / steps);
+            m.insert("perf/sps", (c.env_step - window.1.env_step) as f64 / secs.max(1e-9));
+            log.perf(c.env_step, c.skill_step, &m)?;
+            window = (std::time::Instant::now(), c);
+        }
         if let Some((metric, value)) = first_non_finite(&report.training) {
             return Err(TrainError::Diverged {
                 metric,
