@@ -101,7 +101,9 @@ fn the_rnd_target_stays_frozen_and_the_predictor_learns() {
     assert!(ex.novelty.target_parameters().iter().all(|(_, t)| !t.requires_grad()));
     let newest = SkillBatch::random(1, c.obs_dim, c.skill_dim, Device::Cpu);
     let b0 = ex.novelty.novelty(&newest.obs, &newest.skills).double_value(&[0]);
-    for _ in 0..50 {
+    // Enough steps at the reference's rate (3e-4) that the fall does not depend on the draw of
+    // the networks and the point (torch's RNG is shared with the tests running beside this).
+    for _ in 0..300 {
         ex.novelty.update(&newest);
     }
     let b1 = ex.novelty.novelty(&newest.obs, &newest.skills).double_value(&[0]);
@@ -111,7 +113,7 @@ fn the_rnd_target_stays_frozen_and_the_predictor_learns() {
     }
     let moved = ex.novelty.predictor_parameters().iter().zip(&pred0).all(|((_, t), t0)| !t.equal(t0));
     assert!(moved, "every predictor tensor moved");
-    assert_eq!(ex.novelty.step_count(), 50);
+    assert_eq!(ex.novelty.step_count(), 300);
 }
 
 #[test]
