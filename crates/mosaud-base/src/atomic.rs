@@ -63,6 +63,35 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
     atomic_write_with(path, |f| f.write_all(bytes))
 }
 
+/// Rewrites the CSV file `path` as `header` and those of its rows (after its first line)
+/// that `keep` accepts, atomically; returns the kept rows. A missing or unreadable file
+/// counts as empty. Used on resume, to drop the rows logged after the checkpoint.
+pub fn rewrite_rows(path: &Path, header: &str, keep: impl Fn(&str) -> bool) -> Result<Vec<String>, CheckpointError> {
+    let kept: Vec<String> = match fs::read_to_string(path) {
+        Ok(text) => text.lines().skip(1).filter(|l| keep(l)).map(str::to_string).collect(),
+        Err(_) => Vec::new(),
+    };
+    let mut text = format!("{header}\n");
+    for l in &kept {
+        text.push_str(l);
+        text.push('\n');
+    }
+    atomic_write(path, text.as_bytes())?;
+    Ok(kept)
+}
+
+/// Removes the files of `dir` named `{prefix}…{suffix}` except `keep`: the superseded state
+/// files of a checkpoint folder, once its metadata names the new one. Failures are ignored
+/// (a leftover file is only disk space).
+pub fn remove_superseded(dir: &Path, prefix: &str, suffix: &str, keep: &str) {
+    for e in fs::read_dir(dir).into_iter().flatten().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with(prefix) && name.ends_with(suffix) && name != keep {
+            let _ = fs::remove_file(e.path());
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -89,5 +118,28 @@ mod tests {
         assert!(r.unwrap_err().to_string().contains("a.bin"));
         assert_eq!(fs::read(&p).unwrap(), b"good");
         assert!(!partial_path(&p).exists());
+    }
+
+    #[test]
+    fn rewrite_rows_keeps_the_header_and_the_accepted_rows() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("m.csv");
+        assert!(rewrite_rows(&p, "a,b", |_| true).unwrap().is_empty());
+        fs::write(&p, "a,b\n1,x\n2,y\n3,z\n").unwrap();
+        assert_eq!(rewrite_rows(&p, "a,b", |l| !l.starts_with('2')).unwrap(), ["1,x", "3,z"]);
+        assert_eq!(fs::read_to_string(&p).unwrap(), "a,b\n1,x\n3,z\n");
+    }
+
+    #[test]
+    fn remove_superseded_keeps_the_named_file_and_others() {
+        let dir = tempfile::tempdir().unwrap();
+        for n in ["state-1.st", "state-2.st", "state-3.st", "other.st", "checkpoint.json"] {
+            fs::write(dir.path().join(n), b"x").unwrap();
+        }
+        remove_superseded(dir.path(), "state-", ".st", "state-2.st");
+        let mut left: Vec<String> =
+            fs::read_dir(dir.path()).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
+        left.sort();
+        assert_eq!(left, ["checkpoint.json", "other.st", "state-2.st"]);
     }
 }

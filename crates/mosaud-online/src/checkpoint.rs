@@ -92,12 +92,7 @@ impl OnlineRun {
         };
         atomic_write(&dir.join(META_FILE), &serde_json::to_vec_pretty(&meta).expect("serialisable"))?;
         // Only now is the older state file unreferenced.
-        for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with("state-") && name.ends_with(".safetensors") && name != file {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
+        mosaud_core::atomic::remove_superseded(dir, "state-", ".safetensors", &file);
         Ok(())
     }
 

@@ -6,7 +6,7 @@
 //! resumed run starts a new one, and TensorBoard shows the newest value of a repeated step.
 
 use crate::eval::EvalOutcome;
-use mosaud_core::atomic::atomic_write;
+use mosaud_core::atomic::rewrite_rows;
 use mosaud_core::{CheckpointError, Metrics};
 use mosaud_env::KitchenTask;
 use std::fs::{File, OpenOptions};
@@ -39,26 +39,12 @@ impl RunLog {
         for (file, header) in
             [(METRICS_FILE, METRICS_HEADER), (PERF_FILE, METRICS_HEADER), (EVAL_FILE, eval_header().as_str())]
         {
-            let path = dir.join(file);
-            let kept: Vec<String> = match std::fs::read_to_string(&path) {
-                Ok(text) if skill_step > 0 => text
-                    .lines()
-                    .skip(1)
-                    // Complete rows (a killed run may leave half a line) at or before the step.
-                    .filter(|l| l.split(',').count() == header.split(',').count())
-                    .filter(|l| {
-                        l.split(',').nth(1).and_then(|s| s.parse::<u64>().ok()).is_some_and(|s| s <= skill_step)
-                    })
-                    .map(str::to_string)
-                    .collect(),
-                _ => Vec::new(),
-            };
-            let mut text = format!("{header}\n");
-            for l in kept {
-                text.push_str(&l);
-                text.push('\n');
-            }
-            atomic_write(&path, text.as_bytes())?;
+            // Complete rows (a killed run may leave half a line) at or before the step.
+            let columns = header.split(',').count();
+            let step_of = |l: &str| l.split(',').nth(1).and_then(|s| s.parse::<u64>().ok());
+            rewrite_rows(&dir.join(file), header, |l| {
+                skill_step > 0 && l.split(',').count() == columns && step_of(l).is_some_and(|s| s <= skill_step)
+            })?;
         }
         // TensorBoard reads every `*.tfevents.*` file of the folder; one per session.
         let tb_dir = dir.join(TENSORBOARD_DIR);

@@ -64,9 +64,8 @@ pub struct StepReport {
 /// The online run's whole state.
 pub struct OnlineRun {
     pub(crate) cfg: OnlineConfig,
-    /// `[env]` as given.
+    /// `[env]` as given (the eval env is derived from it by [`evaluate_policy`]).
     pub(crate) env_config: KitchenConfig,
-    pub(crate) eval_env: KitchenConfig,
     pub(crate) model: Arc<MjModel>,
     pub(crate) env: KitchenEnv,
     pub(crate) vae: SkillVae,
@@ -86,7 +85,6 @@ impl OnlineRun {
     pub fn new(inputs: RunInputs) -> Result<Self, EnvError> {
         let RunInputs { online, env, sac, explore, vae, offline, model } = inputs;
         let train_env = KitchenConfig { reward_mode: RewardMode::Training, ..env.clone() };
-        let eval_env = KitchenConfig { reward_mode: RewardMode::Online, ..env.clone() };
         seed_torch(derive_seed(online.seed, "online/init"));
         let agent = SacAgent::new(&sac, Device::Cpu);
         let explore = mosaud_explore::build(&explore, Device::Cpu).map_err(|e| EnvError::Config(e.to_string()))?;
@@ -95,7 +93,6 @@ impl OnlineRun {
             env: KitchenEnv::with_model(model.clone(), train_env)?,
             cfg: online,
             env_config: env,
-            eval_env,
             model,
             vae,
             offline,
@@ -254,7 +251,7 @@ impl OnlineRun {
         let seeds = eval_seeds(self.cfg.seed, round, self.cfg.eval_episodes);
         let actor = self.agent.actor_copy();
         let mut outcome =
-            evaluate_policy(&self.model, &self.eval_env, &actor, &self.vae, &seeds, self.cfg.eval_threads)?;
+            evaluate_policy(&self.model, &self.env_config, &actor, &self.vae, &seeds, self.cfg.eval_threads)?;
         outcome.round = round;
         Ok(outcome)
     }

@@ -68,14 +68,7 @@ pub fn write_checkpoint(
     let json = serde_json::to_vec_pretty(&meta).expect("metadata serialises");
     atomic_write(&dir.join(META_FILE), &json)?;
     // Only now is the older weight file unreferenced.
-    if let Ok(entries) = std::fs::read_dir(dir) {
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with("weights-") && name.ends_with(".safetensors") && name != file {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
-    }
+    mosaud_core::atomic::remove_superseded(dir, "weights-", ".safetensors", &file);
     Ok(())
 }
 

@@ -5,6 +5,7 @@
 use super::{CHECKPOINT_DIR, CSV_HEADER, EMA_PREFIX, LogRow, METRICS_FILE, PretrainError, Pretrainer};
 use crate::checkpoint::{CheckpointMeta, META_FILE, open_weights, read_meta, write_checkpoint};
 use crate::config::{PretrainConfig, SkillsConfig, name_keys};
+use mosaud_core::atomic::rewrite_rows;
 use mosaud_core::config::{ResumeRules, forbidden_changes};
 use mosaud_core::state::{Checkpointable, read_state};
 use mosaud_data::Dataset;
@@ -67,23 +68,9 @@ impl Pretrainer {
         self.load_weights_and_moments(dir, &meta)?;
         self.step = meta.step;
         // Keep the CSV consistent with the checkpoint: rows after it are redone.
-        let csv = self.csv_path();
-        let kept: Vec<String> = match std::fs::read_to_string(&csv) {
-            Ok(text) => text
-                .lines()
-                .skip(1)
-                .filter(|l| l.split(',').next().and_then(|s| s.parse::<u64>().ok()).is_some_and(|s| s <= meta.step))
-                .map(str::to_string)
-                .collect(),
-            Err(_) => Vec::new(),
-        };
+        let step_of = |l: &str| l.split(',').next().and_then(|s| s.parse::<u64>().ok());
+        let kept = rewrite_rows(&self.csv_path(), CSV_HEADER, |l| step_of(l).is_some_and(|s| s <= meta.step))?;
         self.elapsed_before = kept.last().and_then(|l| l.rsplit(',').next()?.parse().ok()).unwrap_or(0.0);
-        let mut text = format!("{CSV_HEADER}\n");
-        for l in kept {
-            text.push_str(&l);
-            text.push('\n');
-        }
-        mosaud_core::atomic::atomic_write(&csv, text.as_bytes())?;
         tracing::info!(step = self.step, checkpoint = %dir.display(), "resumed pretraining");
         Ok(())
     }
