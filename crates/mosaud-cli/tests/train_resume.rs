@@ -72,13 +72,16 @@ fn a_killed_and_resumed_smoke_run_equals_an_uninterrupted_one() {
         "training/reward_loss",
         "training/rnd_loss",
         "training/offline_reward",
+        "training/q_offline",
+        "training/q_online",
+        "training/actor_label_distance",
         "episode/return",
         "evaluation/return",
     ] {
         assert!(metrics.contains(&format!(",{name},")), "`{name}` missing from metrics.csv");
     }
     let perf = read(a.join("perf.csv"));
-    for name in ["perf/act_and_env_s", "perf/sac_and_rm_s", "perf/rnd_s", "perf/eval_s", "perf/sps"] {
+    for name in ["perf/act_and_env_s", "perf/sac_s", "perf/rm_s", "perf/rnd_s", "perf/eval_s", "perf/sps"] {
         assert!(perf.contains(&format!(",{name},")), "`{name}` missing from perf.csv");
     }
     let events: Vec<_> = std::fs::read_dir(a.join("tensorboard")).unwrap().flatten().collect();
@@ -149,6 +152,14 @@ fn a_killed_and_resumed_smoke_run_equals_an_uninterrupted_one() {
     // Finished: a rerun resumes and has nothing left to do.
     let out = run_to_end(&args);
     assert!(out.contains("resuming") && out.contains("finished"), "{out}");
+
+    // The no-learning baseline: prior skills throughout, evaluated, with no update at all.
+    run_to_end(&train_args(root, "prior", &["--set", "online.policy=prior"]));
+    let prior = root.join("prior");
+    assert_eq!(read(prior.join("eval.csv")).lines().count(), 1 + 3);
+    let prior_metrics = read(prior.join("metrics.csv"));
+    assert!(prior_metrics.contains(",evaluation/return,") && prior_metrics.contains(",episode/return,"));
+    assert!(!prior_metrics.contains(",training/"), "the prior baseline must not learn:\n{prior_metrics}");
 
     // A run folder of other settings is refused, naming the key, and left as it was.
     let out = mosaud().args(train_args(root, "b", &["--set", "sac.tau=0.01"])).output().unwrap();

@@ -62,6 +62,29 @@ pub struct OnlineConfig {
     /// `none` (SUPE: the actor picks every skill) or a planner's name (issue 16).
     #[serde(default = "d_planner")]
     pub planner: String,
+    /// Who picks the skills: the SAC actor (the method), or the VAE prior throughout with no
+    /// learning at all (the no-learning baseline).
+    #[serde(default)]
+    pub policy: HighLevelPolicy,
+}
+
+/// `online.policy`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HighLevelPolicy {
+    /// Prior skills before `start_training`, then the SAC actor; evaluation with its tanh(mean).
+    #[default]
+    Sac,
+    /// Skills sampled from the VAE prior p(z | s) in every phase and in evaluation; no SAC,
+    /// reward-model or RND updates (the baseline "skills from the prior only").
+    Prior,
+}
+
+impl HighLevelPolicy {
+    /// Whether this policy learns (SAC, r̂/m̂ and RND updates).
+    pub fn learns(self) -> bool {
+        self == HighLevelPolicy::Sac
+    }
 }
 
 fn d_out_dir() -> PathBuf {

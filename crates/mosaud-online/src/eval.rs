@@ -3,12 +3,13 @@
 //! the episode ends when all are done), a deterministic high level and a sampled decoder.
 //!
 //! The policy of one episode: every H = `vae.horizon()` env steps the high level picks the
-//! skill `ã = tanh(μ(s))` (tanh space, [`ActorCopy::mode`] at `obs[..S]`); each env step takes
+//! skill `ã = tanh(μ(s))` (tanh space, [`ActorCopy::mode`] at `obs[..S]`; for the no-learning
+//! baseline, [`evaluate_prior`], a sample `ã = to_tanh(μ_p + σ_p·ε)` of the VAE prior); each env step takes
 //! the decoder's **sampled** action `a = clip(μ_a + exp(log σ_a)·ε, −1, 1)` with
 //! `(μ_a, log σ_a) = decode(obs[..S_vae], from_tanh(ã))`.
 //!
 //! RNG ownership: ε comes from one [`Xoshiro256`] per episode, seeded by
-//! `derive_seed(episode_seed, "eval/decoder")`, drawn in action order, one
+//! `derive_seed(episode_seed, "eval/decoder")` (the prior's by `"eval/prior"`), drawn in action order, one
 //! [`RandomStream::normal`] per action entry per step. The env's reset noise comes from the
 //! same episode seed. Nothing is drawn from torch's RNG, neither in the episodes nor in
 //! building the per-thread network copies, so an evaluation leaves the training run's torch
@@ -25,7 +26,7 @@ use mosaud_base::rng::{RandomStream, Xoshiro256};
 use mosaud_base::seed::derive_seed;
 use mosaud_core::Metrics;
 use mosaud_core::kitchen_dims::{ACTION_DIM, AGENT_OBS_DIM};
-use mosaud_core::tanh_space::from_tanh;
+use mosaud_core::tanh_space::{from_tanh, to_tanh};
 use mosaud_env::{EpisodePolicy, EpisodeResult, EvalOptions, KitchenConfig, KitchenTask, RewardMode};
 use mosaud_sac::{ActorCopy, FrozenGaussianMlp};
 use mosaud_skills::SkillVae;
@@ -90,20 +91,30 @@ impl EvalOutcome {
 /// (seed, high-level decisions) of each finished episode, filled as episodes end.
 type DecisionLog = Arc<Mutex<Vec<(u64, usize)>>>;
 
-/// One evaluation thread's policy: its own deep copies of the actor and the decoder.
+/// The high level of an evaluation (each worker thread deep-copies it).
+#[derive(Debug, Clone)]
+enum HighLevel {
+    /// The SAC actor's tanh(mean).
+    Actor(ActorCopy),
+    /// A sample of the VAE prior p(z | s).
+    Prior(FrozenGaussianMlp),
+}
+
+/// One evaluation thread's policy: its own deep copies of the high level and the decoder.
 struct Worker {
-    actor: ActorCopy,
+    high: HighLevel,
     decoder: FrozenGaussianMlp,
     horizon: usize,
-    actor_obs: usize,
+    high_obs: usize,
     decoder_obs: usize,
     log: DecisionLog,
 }
 
-/// The state of one episode: the step, the current skill and the decoder's noise stream.
+/// The state of one episode: the step, the current skill and the noise streams.
 struct Episode {
     seed: u64,
     rng: Xoshiro256,
+    prior_rng: Xoshiro256,
     t: usize,
     /// The current skill as a raw latent `from_tanh(ã)`, `[1, Z]`.
     latent: Tensor,
@@ -128,6 +139,7 @@ impl EpisodePolicy for Worker {
         Episode {
             seed,
             rng: Xoshiro256::seed_from_u64(derive_seed(seed, "eval/decoder")),
+            prior_rng: Xoshiro256::seed_from_u64(derive_seed(seed, "eval/prior")),
             t: 0,
             latent: Tensor::new(),
             decisions: 0,
@@ -138,7 +150,24 @@ impl EpisodePolicy for Worker {
     fn act(&mut self, ep: &mut Episode, obs: &[f32]) -> Vec<f32> {
         tch::no_grad(|| {
             if ep.t.is_multiple_of(self.horizon) {
-                ep.latent = from_tanh(&self.actor.mode(&row(obs, self.actor_obs)));
+                let s = row(obs, self.high_obs);
+                let skill = match &self.high {
+                    HighLevel::Actor(actor) => actor.mode(&s),
+                    HighLevel::Prior(prior) => {
+                        let (mean, log_std) = prior.forward(&s);
+                        let (mean, log_std) = (
+                            Vec::<f32>::try_from(mean.reshape([-1])).expect("float [1, Z]"),
+                            Vec::<f32>::try_from(log_std.reshape([-1])).expect("float [1, Z]"),
+                        );
+                        let z: Vec<f32> = mean
+                            .iter()
+                            .zip(&log_std)
+                            .map(|(&m, &ls)| (f64::from(m) + f64::from(ls).exp() * ep.prior_rng.normal()) as f32)
+                            .collect();
+                        to_tanh(&Tensor::from_slice(&z).unsqueeze(0))
+                    }
+                };
+                ep.latent = from_tanh(&skill);
                 ep.decisions += 1;
             }
             ep.t += 1;
@@ -171,8 +200,41 @@ pub fn evaluate_policy(
     let vc = vae.config();
     let checks = [
         ("SAC obs_dim", actor.obs_dim(), "at most the agent observation size", actor.obs_dim() <= AGENT_OBS_DIM),
-        ("skills obs_dim", vc.obs_dim, "at most the agent observation size", vc.obs_dim <= AGENT_OBS_DIM),
         ("SAC skill_dim", actor.skill_dim(), "equal to the skills skill_dim", actor.skill_dim() == vc.skill_dim),
+    ];
+    if let Some((what, value, rule, _)) = checks.iter().find(|c| !c.3) {
+        return Err(EnvError::Config(format!("evaluation: {what} = {value} must be {rule}")));
+    }
+    evaluate_with(model, run_env, HighLevel::Actor(actor.clone()), actor.obs_dim(), vae, seeds, threads)
+}
+
+/// [`evaluate_policy`] with skills sampled from the VAE's prior instead of an actor: the
+/// no-learning baseline (`online.policy = "prior"`).
+pub fn evaluate_prior(
+    model: &Arc<MjModel>,
+    run_env: &KitchenConfig,
+    vae: &SkillVae,
+    seeds: &[u64],
+    threads: usize,
+) -> Result<EvalOutcome, EnvError> {
+    let vc = vae.config();
+    let prior = FrozenGaussianMlp::from_named(&vae.named_tensors(), "prior.", (vc.log_std_min, vc.log_std_max))
+        .map_err(|e| EnvError::Config(format!("evaluation: {e}")))?;
+    evaluate_with(model, run_env, HighLevel::Prior(prior), vc.obs_dim, vae, seeds, threads)
+}
+
+fn evaluate_with(
+    model: &Arc<MjModel>,
+    run_env: &KitchenConfig,
+    high: HighLevel,
+    high_obs: usize,
+    vae: &SkillVae,
+    seeds: &[u64],
+    threads: usize,
+) -> Result<EvalOutcome, EnvError> {
+    let vc = vae.config();
+    let checks = [
+        ("skills obs_dim", vc.obs_dim, "at most the agent observation size", vc.obs_dim <= AGENT_OBS_DIM),
         ("skills action_dim", vc.action_dim, "equal to the kitchen action size", vc.action_dim == ACTION_DIM),
         ("skills horizon", vc.horizon, "at least 1", vc.horizon >= 1),
     ];
@@ -184,10 +246,10 @@ pub fn evaluate_policy(
     let env = eval_env_config(run_env);
     let log: DecisionLog = Arc::default();
     let make_worker = || Worker {
-        actor: actor.clone(),
+        high: high.clone(),
         decoder: decoder.clone(),
         horizon: vc.horizon,
-        actor_obs: actor.obs_dim(),
+        high_obs,
         decoder_obs: vc.obs_dim,
         log: log.clone(),
     };

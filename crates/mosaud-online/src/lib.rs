@@ -18,6 +18,7 @@
 pub mod batches;
 pub mod checkpoint;
 pub mod config;
+pub mod diagnostics;
 pub mod eval;
 pub mod log;
 pub mod replay;
@@ -25,7 +26,7 @@ pub mod run;
 pub mod train;
 
 pub use checkpoint::{Provenance, RunCheckpointError, RunMeta};
-pub use config::{OnlineConfig, OnlinePreset};
+pub use config::{HighLevelPolicy, OnlineConfig, OnlinePreset};
 pub use replay::ReplayBuffer;
 pub use run::{Counters, OnlineRun, RunInputs, StepReport};
 pub use train::{Finish, Progress, TrainError, open_run_dir, train};

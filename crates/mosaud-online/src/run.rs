@@ -3,7 +3,8 @@
 
 use crate::batches::{gather, interleave, minibatches, step_sampler, uniform_indices};
 use crate::config::OnlineConfig;
-use crate::eval::{EvalOutcome, eval_seeds, evaluate_policy};
+use crate::diagnostics::q_diagnostics;
+use crate::eval::{EvalOutcome, eval_seeds, evaluate_policy, evaluate_prior};
 use crate::replay::ReplayBuffer;
 use mosaud_base::seed::derive_seed;
 use mosaud_core::tanh_space::from_tanh;
@@ -167,9 +168,11 @@ impl OnlineRun {
             clock = Instant::now();
         };
 
-        // 1. Choose the skill: the VAE prior before `start_training`, then the SAC actor.
+        // 1. Choose the skill: the VAE prior before `start_training` (and always for the
+        //    no-learning baseline), then the SAC actor.
         let s = Tensor::from_slice(&obs).unsqueeze(0);
-        let skill = if i < c.start_training { self.vae.prior_skill(&s, false) } else { self.agent.sample(&s) };
+        let learning = c.policy.learns() && i >= c.start_training;
+        let skill = if learning { self.agent.sample(&s) } else { self.vae.prior_skill(&s, false) };
         let skill: Vec<f32> = Vec::try_from(skill.squeeze_dim(0)).expect("f32 skill");
 
         // 2–4. Execute it (sampled decoder actions, re-conditioned each step) and store it.
@@ -185,14 +188,17 @@ impl OnlineRun {
         self.episode_length += outcome.steps.len() as u64;
         lap(&mut report, "act_and_env");
 
-        // 5–6. SAC rounds on interleaved offline/online batches, then the RM on the last
-        //      round's bonus-free online half.
-        if i >= c.start_training {
-            report.training = self.update();
-            lap(&mut report, "sac_and_rm");
+        // 5. SAC rounds on interleaved offline/online batches.
+        // 6. The RM on the last round's bonus-free online half.
+        if learning {
+            let (metrics, last_online) = self.sac_rounds();
+            report.training = metrics;
+            lap(&mut report, "sac");
+            report.training.extend(self.reward_model_update(&last_online));
+            lap(&mut report, "rm");
         }
         // 7. RND on the newest transition.
-        if i >= c.rnd_start {
+        if c.policy.learns() && i >= c.rnd_start {
             report.training.extend(self.explore.novelty.update(&self.replay.newest()));
             lap(&mut report, "rnd");
         }
@@ -214,8 +220,9 @@ impl OnlineRun {
         Ok(report)
     }
 
-    /// §7.2 steps 5 and 6.
-    fn update(&mut self) -> Metrics {
+    /// §7.2 step 5: `updates_per_step` rounds; returns their metrics and the last round's
+    /// online half without the bonus (for the RM).
+    fn sac_rounds(&mut self) -> (Metrics, SkillBatch) {
         let c = &self.cfg;
         let (n_off, n_on) = c.round_rows();
         let mut rng = step_sampler(c.seed, self.counters.skill_step);
@@ -232,26 +239,38 @@ impl OnlineRun {
                 let (offline, m) = relabel_offline_with_metrics(&offline, &self.explore, &xc);
                 (interleave(&offline, &online_sac), m)
             };
-            metrics = update_round(&mut self.agent, &minibatches(&batch, c.utd_ratio));
+            let batches = minibatches(&batch, c.utd_ratio);
+            metrics = update_round(&mut self.agent, &batches);
             metrics.extend(relabel_metrics);
+            if n_off > 0 {
+                metrics.extend(q_diagnostics(&self.agent, batches.last().expect("utd_ratio ≥ 1")));
+            }
             last_online = Some(online);
         }
-        // The RM: one r̂ and one m̂ step per minibatch-sized slice of the last round's online
-        // half (20 × 128 in the reference), on R itself: `online` never had the bonus added.
-        let online = last_online.expect("updates_per_step ≥ 1");
-        for slice in minibatches(&online, c.utd_ratio) {
+        (metrics, last_online.expect("updates_per_step ≥ 1"))
+    }
+
+    /// §7.2 step 6: one r̂ and one m̂ step per minibatch-sized slice of `online` (20 × 128 in
+    /// the reference), on R itself: `online` never had the bonus added.
+    fn reward_model_update(&mut self, online: &SkillBatch) -> Metrics {
+        let mut metrics = Metrics::new();
+        for slice in minibatches(online, self.cfg.utd_ratio) {
             metrics.extend(RewardModel::update(&mut self.explore.reward, &slice));
         }
         metrics
     }
 
-    /// §12: the deterministic actor over sampled decoder actions on the eval env.
+    /// §12: the deterministic actor (or, for the baseline, the sampled prior) over sampled
+    /// decoder actions on the eval env.
     fn evaluate(&self, i: u64) -> Result<EvalOutcome, EnvError> {
         let round = i / self.cfg.eval_interval;
         let seeds = eval_seeds(self.cfg.seed, round, self.cfg.eval_episodes);
-        let actor = self.agent.actor_copy();
-        let mut outcome =
-            evaluate_policy(&self.model, &self.env_config, &actor, &self.vae, &seeds, self.cfg.eval_threads)?;
+        let threads = self.cfg.eval_threads;
+        let mut outcome = if self.cfg.policy.learns() {
+            evaluate_policy(&self.model, &self.env_config, &self.agent.actor_copy(), &self.vae, &seeds, threads)?
+        } else {
+            evaluate_prior(&self.model, &self.env_config, &self.vae, &seeds, threads)?
+        };
         outcome.round = round;
         Ok(outcome)
     }

@@ -4,7 +4,7 @@
 
 use mosaud_core::tanh_space::from_tanh;
 use mosaud_env::{KitchenConfig, RewardMode, TaskSetName};
-use mosaud_online::eval::{EvalOutcome, eval_env_config, eval_seeds, evaluate_policy};
+use mosaud_online::eval::{EvalOutcome, eval_env_config, eval_seeds, evaluate_policy, evaluate_prior};
 use mosaud_sac::{ActorCopy, FrozenGaussianMlp, SacAgent, SacConfig};
 use mosaud_skills::{SkillVae, SkillsConfig};
 use std::collections::HashSet;
@@ -162,4 +162,25 @@ fn seeds_env_config_and_metrics() {
     let wrong = SkillVae::new(&SkillsConfig { skill_dim: 4, ..vae.config().clone() }, Device::Cpu);
     let e = evaluate_policy(&model, &run_env(), &actor, &wrong, &[1], 1).unwrap_err();
     assert!(e.to_string().contains("skill_dim"), "{e}");
+}
+
+/// The no-learning baseline's evaluation: skills sampled from the prior with the episode's own
+/// stream, so it is repeatable, thread-count independent, draws nothing from torch, and
+/// differs from the actor's evaluation of the same seeds.
+#[test]
+fn prior_evaluation_is_repeatable_and_leaves_torch_alone() {
+    let _rng = torch_rng();
+    let (actor, vae) = nets(3);
+    let model = mosaud_env::load_shared_model().expect("kitchen assets installed");
+    let seeds = eval_seeds(1, 0, 3);
+    tch::manual_seed(5);
+    let serial = evaluate_prior(&model, &run_env(), &vae, &seeds, 1).expect("evaluation runs");
+    let after = Tensor::randn([4], (Kind::Float, Device::Cpu));
+    tch::manual_seed(5);
+    assert!(after.equal(&Tensor::randn([4], (Kind::Float, Device::Cpu))), "the prior's noise came from torch");
+    assert_eq!(serial.skill_decisions, vec![STEPS.div_ceil(4); 3]);
+    assert_eq!(evaluate_prior(&model, &run_env(), &vae, &seeds, 2).unwrap(), serial, "2 threads must equal 1");
+    let with_actor = eval(&actor, &vae, &seeds, 1);
+    assert_ne!(with_actor.episodes[0].final_observation, serial.episodes[0].final_observation);
+    assert_ne!(serial.episodes[0].final_observation, serial.episodes[1].final_observation);
 }
