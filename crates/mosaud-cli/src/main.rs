@@ -1,7 +1,9 @@
 //! `mosaud`: the command line of the MoSAUD toolkit.
 
+mod curves;
 mod data;
 mod doctor;
+mod dynamics;
 mod pretrain;
 mod sac;
 mod skills;
@@ -24,9 +26,16 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Learning curves of runs (eval return against env steps) as a PNG, one colour per label
+    /// with the mean over its runs, and the results table (final return, mean of the last 3
+    /// evals, mean ± std) in markdown.
+    Curves(curves::CurvesArgs),
     /// Kitchen datasets: generate the scripted substitutes for kitchen-complete/-partial/-mixed,
     /// and report on any kitchen dataset file.
     Data(data::DataArgs),
+    /// The skill dynamics model D(s, skill) → s_{t+H}: pretrain it offline on the labelled
+    /// chunks of the run's dataset.
+    Dynamics(dynamics::DynamicsArgs),
     /// Report the linked libtorch and MuJoCo, threads, CUDA and the kitchen model (used by
     /// `cargo xtask doctor`).
     Doctor(doctor::DoctorArgs),
@@ -51,8 +60,10 @@ fn main() {
         .init();
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Curves(args) => curves::run(&args),
         Command::Data(args) => data::run(&args),
         Command::Doctor(args) => doctor::run(&args),
+        Command::Dynamics(args) => dynamics::run(&args),
         Command::Pretrain(args) => pretrain::run(&args),
         Command::Skills(args) => skills::run(&args),
         Command::Sac(args) => sac::run(&args),

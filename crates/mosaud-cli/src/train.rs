@@ -26,19 +26,19 @@ pub enum TrainPreset {
 pub struct TrainArgs {
     /// Run configuration (`configs/<dataset>.toml`).
     #[arg(long)]
-    config: PathBuf,
+    pub config: PathBuf,
     /// Run size; it sets `[online]`'s schedule and, if the skills must be pretrained, the
     /// pretraining length. Without it the config's values are used.
     #[arg(long, value_enum)]
-    preset: Option<TrainPreset>,
+    pub preset: Option<TrainPreset>,
     /// Override any config key by its path, after the preset: `--set sac.tau=0.01
     /// --set online.seed=2`. Repeatable; an unknown key is refused by name.
     #[arg(long = "set", value_name = "KEY=VALUE")]
-    sets: Vec<String>,
+    pub sets: Vec<String>,
 }
 
 /// The config after the file, the preset and the `--set`s.
-fn resolve(args: &TrainArgs) -> Result<MosaudConfig> {
+pub fn resolve(args: &TrainArgs) -> Result<MosaudConfig> {
     let mut cfg = MosaudConfig::load(&args.config)?;
     if let Some(p) = args.preset {
         let (online, pretrain) = match p {
@@ -71,13 +71,20 @@ fn ensure_dataset(cfg: &MosaudConfig) -> Result<()> {
     crate::data::generate_file(&mosaud_scripted::generate::GenerateSpec::new(set, 0), path, false)
 }
 
-pub fn run(args: &TrainArgs) -> Result<()> {
-    let cfg = resolve(args)?;
-    let source = args.config.display().to_string();
-    cfg.sac.validate().with_context(|| format!("config {source}"))?;
-    cfg.explore.validate().with_context(|| format!("config {source}"))?;
-    cfg.online.validate(cfg.skills.horizon).with_context(|| format!("config {source}"))?;
-    ensure_dataset(&cfg)?;
+/// What the online phase and the dynamics pretraining need from the offline half: the
+/// frozen skill model, its checkpoint's fingerprint, the dataset and its labelled chunks.
+pub struct PreparedSkills {
+    pub vae: mosaud_skills::SkillVae,
+    pub provenance: Provenance,
+    pub dataset: mosaud_data::Dataset,
+    /// Every labelled chunk (`mosaud_skills::labels_cached`).
+    pub offline: mosaud_core::SkillBatch,
+}
+
+/// Generates the dataset and pretrains the skills when they are missing, then loads the skill
+/// model and the (cached) labels of every chunk. `source` names the config in errors.
+pub fn prepare_skills(cfg: &MosaudConfig, source: &str) -> Result<PreparedSkills> {
+    ensure_dataset(cfg)?;
     let skills_dir = cfg.pretrain.out_dir.join(mosaud_skills::trainer::CHECKPOINT_DIR);
     let pretrained = mosaud_skills::checkpoint::read_meta(&skills_dir)?.map_or(0, |m| m.step);
     if pretrained < cfg.pretrain.steps {
@@ -86,7 +93,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             skills_dir.display(),
             cfg.pretrain.steps
         );
-        crate::pretrain::run_pretraining(&cfg, &source)?;
+        crate::pretrain::run_pretraining(cfg, source)?;
     }
     // Before any torch work, so that libtorch's worker threads start with this mode.
     crate::subnormal_mode::set(cfg.pretrain.flush_subnormals, "`pretrain.flush_subnormals`");
@@ -101,14 +108,25 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             skills_dir.display()
         );
     }
-    let ds = mosaud_data::read_dataset(&cfg.pretrain.dataset)
+    let dataset = mosaud_data::read_dataset(&cfg.pretrain.dataset)
         .with_context(|| format!("reading `pretrain.dataset` = {}", cfg.pretrain.dataset.display()))?
         .dataset;
     let provenance = Provenance {
         skills_weights_sha256: skill_meta.weights_sha256.clone(),
-        dataset_fingerprint: mosaud_skills::fingerprint::dataset_fingerprint(&ds),
+        dataset_fingerprint: mosaud_skills::fingerprint::dataset_fingerprint(&dataset),
     };
-    let (offline, _) = mosaud_skills::labels_cached(&vae, &skill_meta.weights_sha256, &ds, &skills_dir.join("labels"))?;
+    let (offline, _) =
+        mosaud_skills::labels_cached(&vae, &skill_meta.weights_sha256, &dataset, &skills_dir.join("labels"))?;
+    Ok(PreparedSkills { vae, provenance, dataset, offline })
+}
+
+pub fn run(args: &TrainArgs) -> Result<()> {
+    let cfg = resolve(args)?;
+    let source = args.config.display().to_string();
+    cfg.sac.validate().with_context(|| format!("config {source}"))?;
+    cfg.explore.validate().with_context(|| format!("config {source}"))?;
+    cfg.online.validate(cfg.skills.horizon).with_context(|| format!("config {source}"))?;
+    let PreparedSkills { vae, provenance, offline, .. } = prepare_skills(&cfg, &source)?;
     let model = load_shared_model().context("loading the kitchen model (run `cargo xtask setup`)")?;
     let run_dir = cfg.online.out_dir.clone();
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating the run folder {}", run_dir.display()))?;

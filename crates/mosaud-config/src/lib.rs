@@ -20,6 +20,7 @@
 //! ```
 
 use mosaud_base::ConfigError;
+use mosaud_dynamics::DynamicsConfig;
 use mosaud_env::KitchenConfig;
 use mosaud_explore::ExploreConfig;
 use mosaud_online::OnlineConfig;
@@ -53,6 +54,9 @@ pub struct MosaudConfig {
     /// `[online]`: the online loop's schedule and run folder.
     #[serde(default)]
     pub online: OnlineConfig,
+    /// `[dynamics]`: the skill dynamics model and its offline pretraining.
+    #[serde(default)]
+    pub dynamics: DynamicsConfig,
 }
 
 impl MosaudConfig {

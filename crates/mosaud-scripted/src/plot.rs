@@ -3,11 +3,11 @@
 //!
 //! plotters' text needs a TrueType font from the system (or one embedded); neither is on a
 //! fresh machine, so labels are drawn pixel by pixel from font8x8's public-domain bitmap
-//! glyphs, and the charts from plotters' rectangles and lines.
+//! glyphs ([`mosaud_plot::glyphs`]), and the charts from plotters' rectangles and lines.
 
 use crate::stats::DatasetStats;
-use font8x8::UnicodeFonts;
 use mosaud_env::KitchenTask;
+use mosaud_plot::glyphs::draw_text;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -26,17 +26,7 @@ pub struct PlotError {
 
 /// Writes `text` with its top-left corner at (x, y), 8×8 glyphs scaled by [`SCALE`].
 fn text(area: &Area, x: i32, y: i32, s: &str, color: RGBColor) {
-    for (k, c) in s.chars().enumerate() {
-        let glyph = font8x8::BASIC_FONTS.get(c).unwrap_or([0; 8]);
-        for (row, bits) in glyph.iter().enumerate() {
-            for col in 0..8 {
-                if bits & (1 << col) != 0 {
-                    let (px, py) = (x + (k as i32 * 8 + col) * SCALE, y + row as i32 * SCALE);
-                    let _ = area.draw(&Rectangle::new([(px, py), (px + SCALE - 1, py + SCALE - 1)], color.filled()));
-                }
-            }
-        }
-    }
+    draw_text(area, x, y, s, color, SCALE);
 }
 
 /// Draws the report's plot into `path` (PNG).

@@ -1,0 +1,28 @@
+//! # mosaud-plot
+//!
+//! Learning curves and result tables from the `eval.csv` files that online runs write
+//! (`mosaud curves`): [`eval_csv`] reads a run's evaluations, [`runs`] loads run folders and
+//! groups them by label (e.g. three seeds of one method), [`curves`] draws eval return
+//! against env steps into a PNG, and [`summary`] computes the numbers of the results table
+//! (final return, mean of the last evaluations; mean ± std over a group's runs).
+//!
+//! Text is drawn from font8x8's bitmap glyphs ([`glyphs`]) because a fresh machine has no
+//! system TrueType fonts and plotters' font features are disabled in this workspace. Like
+//! `mosaud-base`, the crate links neither libtorch nor MuJoCo, so it builds and tests in
+//! seconds, also on a machine that has not been set up.
+//!
+//! Errors ([`PlotError`]) name the file (and the line) at fault; nothing here panics on bad
+//! input.
+
+pub mod curves;
+pub mod error;
+pub mod eval_csv;
+pub mod glyphs;
+pub mod runs;
+pub mod summary;
+
+pub use curves::{CurveSpec, Group, draw_curves};
+pub use error::PlotError;
+pub use eval_csv::{EvalPoint, read_eval_csv};
+pub use runs::{RunGroup, RunSpec, load_groups};
+pub use summary::{GroupSummary, MeanStd, markdown_table};
