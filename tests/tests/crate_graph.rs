@@ -42,3 +42,18 @@ fn the_model_crates_share_the_traits_of_mosaud_core() {
     let deps = dependencies(&["mosaud-skills"]);
     assert!(names(&deps).contains(&"mosaud-core") && names(&deps).contains(&"tch"));
 }
+
+/// A planner is chosen by one config line: the online loop knows planners and dynamics models
+/// only through the traits, and the planner knows the models only through them too.
+#[test]
+fn the_loop_and_the_planner_see_only_traits() {
+    let online = dependencies(&["mosaud-online"]);
+    for concrete in ["mosaud-plan", "mosaud-dynamics"] {
+        assert!(!names(&online).contains(&concrete), "mosaud-online depends on {concrete}:\n{online}");
+    }
+    let plan = dependencies(&["mosaud-plan"]);
+    for model in ["mosaud-sac", "mosaud-explore", "mosaud-dynamics", "mosaud-skills", "mosaud-online"] {
+        assert!(!names(&plan).contains(&model), "mosaud-plan depends on {model}:\n{plan}");
+    }
+    assert!(names(&plan).contains(&"mosaud-core"));
+}

@@ -3,11 +3,18 @@
 //! the checkpoint goes beside the skill checkpoint whose labels it learned from. Parses the
 //! flags; the work is `mosaud-dynamics`'s.
 
-use crate::train::{PreparedSkills, TrainArgs, TrainPreset, prepare_skills, resolve};
+use crate::train::{PreparedSkills, TrainArgs, prepare_skills, resolve};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use mosaud_dynamics::{ResidualDynamics, pretrain_offline, save_checkpoint, split_batch};
+use mosaud_base::config::changed_fields;
+use mosaud_base::seed::derive_seed;
+use mosaud_config::MosaudConfig;
+use mosaud_core::torch_setup::seed_torch;
+use mosaud_dynamics::{
+    DynamicsCheckpointError, DynamicsConfig, ResidualDynamics, load_checkpoint_into, pretrain_offline, read_meta,
+    save_checkpoint, split_batch,
+};
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -27,7 +34,7 @@ enum DynamicsCommand {
 }
 
 /// Where the offline dynamics checkpoint of a config lives.
-pub fn dynamics_dir(cfg: &mosaud_config::MosaudConfig) -> PathBuf {
+pub fn dynamics_dir(cfg: &MosaudConfig) -> PathBuf {
     cfg.pretrain.out_dir.join("dynamics")
 }
 
@@ -38,17 +45,27 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
 }
 
 fn pretrain(args: &TrainArgs) -> Result<()> {
-    let mut cfg = resolve(args)?;
-    if matches!(args.preset, Some(TrainPreset::Smoke)) {
-        // Enough steps for two validation measurements in a few seconds.
-        let p = &mut cfg.dynamics.pretrain;
-        (p.max_steps, p.eval_every, p.batch_size) = (40, 20, 32);
-    }
+    let cfg = resolve(args)?;
     let source = args.config.display().to_string();
     cfg.dynamics.validate().with_context(|| format!("config {source}"))?;
-    let PreparedSkills { vae, provenance, dataset, offline } = prepare_skills(&cfg, &source)?;
+    let prepared = prepare_skills(&cfg, &source)?;
+    pretrain_offline_dynamics(&cfg, &prepared)?;
+    Ok(())
+}
+
+/// The smoke preset's offline schedule (`--preset smoke` of `train` and `dynamics
+/// pretrain`): two validation measurements in a few seconds.
+pub fn smoke_schedule(cfg: &mut MosaudConfig) {
+    let p = &mut cfg.dynamics.pretrain;
+    (p.max_steps, p.eval_every, p.batch_size) = (40, 20, 32);
+}
+
+/// Trains D on the labelled chunks of `prepared` (whole episodes held out) and writes
+/// [`dynamics_dir`]; returns the trained model.
+pub fn pretrain_offline_dynamics(cfg: &MosaudConfig, prepared: &PreparedSkills) -> Result<ResidualDynamics> {
+    let PreparedSkills { vae, provenance, dataset, offline } = prepared;
     // The episode of every labelled chunk (row i of the labels starts at `starts[i]`).
-    let starts = mosaud_skills::labels::label_starts(&dataset, vae.config());
+    let starts = mosaud_skills::labels::label_starts(dataset, vae.config());
     let episodes = dataset.episodes();
     let episode_of: Vec<usize> = starts
         .iter()
@@ -58,7 +75,9 @@ fn pretrain(args: &TrainArgs) -> Result<()> {
         bail!("the cached labels ({}) do not match the dataset's chunks ({})", offline.len(), episode_of.len());
     }
     let p = &cfg.dynamics.pretrain;
-    let (train, val) = split_batch(&offline, &episode_of, p.val_fraction, p.seed)?;
+    let (train, val) = split_batch(offline, &episode_of, p.val_fraction, p.seed)?;
+    // Torch draws the initial weights and the dropout masks: seeded, so a rerun repeats.
+    seed_torch(derive_seed(p.seed, "dynamics/pretrain/torch"));
     let mut model = ResidualDynamics::new(&cfg.dynamics, tch::Device::Cpu)?;
     eprintln!(
         "dynamics pretraining: {} training and {} held-out chunks, at most {} steps",
@@ -78,7 +97,7 @@ fn pretrain(args: &TrainArgs) -> Result<()> {
         bar.set_message(format!("held-out MSE {:.3e} (best {:.3e})", e.val_mse, e.best_val_mse));
     })?;
     bar.finish();
-    let dir = dynamics_dir(&cfg);
+    let dir = dynamics_dir(cfg);
     save_checkpoint(&dir, &model, &report, &provenance.skills_weights_sha256)?;
     println!(
         "dynamics: held-out MSE {:.4e} at step {} (copy-the-state baseline {:.4e}, untrained {:.4e}){}",
@@ -89,5 +108,38 @@ fn pretrain(args: &TrainArgs) -> Result<()> {
         if report.stopped_early { ", stopped early" } else { "" }
     );
     println!("  checkpoint: {}", dir.display());
-    Ok(())
+    Ok(model)
+}
+
+/// D for a MoSAUD run: with `dynamics.offline`, the offline checkpoint of these skills
+/// (pretrained now if it is missing); otherwise fresh weights from the run's seed.
+pub fn run_dynamics(cfg: &MosaudConfig, prepared: &PreparedSkills) -> Result<ResidualDynamics> {
+    if !cfg.dynamics.offline {
+        seed_torch(derive_seed(cfg.online.seed, "online/dynamics"));
+        return Ok(ResidualDynamics::new(&cfg.dynamics, tch::Device::Cpu)?);
+    }
+    let dir = dynamics_dir(cfg);
+    let sha = &prepared.provenance.skills_weights_sha256;
+    let meta = match read_meta(&dir, sha) {
+        Ok(meta) => meta,
+        Err(DynamicsCheckpointError::Missing { .. }) => {
+            eprintln!("no offline dynamics checkpoint in {}: pretraining D first", dir.display());
+            pretrain_offline_dynamics(cfg, prepared)?;
+            read_meta(&dir, sha)?
+        }
+        Err(e) => return Err(e.into()),
+    };
+    // The online switch may differ; anything else means D was pretrained for another config.
+    let saved = DynamicsConfig { online: cfg.dynamics.online, ..meta.config.clone() };
+    let changed = changed_fields(&saved, &cfg.dynamics);
+    if !changed.is_empty() {
+        bail!(
+            "the offline dynamics checkpoint {} was pretrained with other settings ({}); run `mosaud dynamics pretrain` with this config, or delete that folder",
+            dir.display(),
+            changed.iter().map(|k| format!("`dynamics.{k}`")).collect::<Vec<_>>().join(", ")
+        );
+    }
+    let mut model = ResidualDynamics::new(&cfg.dynamics, tch::Device::Cpu)?;
+    load_checkpoint_into(&dir, sha, &mut model)?;
+    Ok(model)
 }

@@ -6,7 +6,7 @@ use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use mosaud_config::{MosaudConfig, apply_sets};
 use mosaud_env::{TaskSelection, load_shared_model};
-use mosaud_online::{Finish, OnlinePreset, OnlineRun, Provenance, RunInputs, open_run_dir, train};
+use mosaud_online::{Finish, OnlinePreset, OnlineRun, Planning, Provenance, RunInputs, open_run_dir, train};
 use mosaud_skills::{Preset, load_skill_model};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -48,6 +48,9 @@ pub fn resolve(args: &TrainArgs) -> Result<MosaudConfig> {
         };
         online.apply(&mut cfg.online);
         pretrain.apply(&mut cfg.pretrain);
+        if matches!(p, TrainPreset::Smoke) {
+            crate::dynamics::smoke_schedule(&mut cfg);
+        }
     }
     Ok(apply_sets(&cfg, &args.sets)?)
 }
@@ -126,7 +129,18 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     cfg.sac.validate().with_context(|| format!("config {source}"))?;
     cfg.explore.validate().with_context(|| format!("config {source}"))?;
     cfg.online.validate(cfg.skills.horizon).with_context(|| format!("config {source}"))?;
-    let PreparedSkills { vae, provenance, offline, .. } = prepare_skills(&cfg, &source)?;
+    let prepared = prepare_skills(&cfg, &source)?;
+    // MoSAUD: the planner `online.planner` names and the dynamics model it plans with.
+    let planning = match mosaud_config::build_planner(&cfg)? {
+        None => None,
+        Some(planner) => Some(Planning {
+            planner,
+            dynamics: Box::new(crate::dynamics::run_dynamics(&cfg, &prepared)?),
+            train_dynamics_online: cfg.dynamics.online,
+            settings: mosaud_config::planning_settings(&cfg),
+        }),
+    };
+    let PreparedSkills { vae, provenance, offline, .. } = prepared;
     let model = load_shared_model().context("loading the kitchen model (run `cargo xtask setup`)")?;
     let run_dir = cfg.online.out_dir.clone();
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating the run folder {}", run_dir.display()))?;
@@ -138,6 +152,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         vae,
         offline,
         model,
+        planning,
     })?;
     let (mut log, resumed) = open_run_dir(&mut run, &run_dir, &provenance)?;
     let resolved = toml::to_string(&cfg).expect("configs serialise");

@@ -195,3 +195,56 @@ fn bad_input_is_named() {
     }
     assert!(!root.join("r/checkpoint").exists(), "no checkpoint was written for refused or diverged input");
 }
+
+/// MoSAUD on the smoke preset: the dynamics model is pretrained offline first, the CEM
+/// planner takes over at env step 600 (its metrics appear from there), D learns online, and a
+/// run killed with SIGKILL after the switch-on and restarted ends where the uninterrupted run
+/// ends (the planner and the dynamics model are part of the checkpoint).
+#[test]
+fn a_killed_and_resumed_planner_run_equals_an_uninterrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path();
+    let cem = ["--set", "online.planner=cem"];
+    let out = run_to_end(&train_args(root, "a", &cem));
+    assert!(out.contains("pretraining D first"), "{out}");
+    let a = root.join("a");
+    let metrics = read(a.join("metrics.csv"));
+    let first = |name: &str| {
+        metrics
+            .lines()
+            .find(|l| l.contains(&format!(",{name},")))
+            .and_then(|l| l.split(',').next()?.parse::<u64>().ok())
+    };
+    assert!(first("planner/elite_value_mean").is_some_and(|i| i >= 600), "the planner acts from env step 600");
+    assert!(first("training/dynamics_loss").is_some_and(|i| i >= 200), "D learns online from start_training");
+
+    // Killed once after the switch-on, at an episode boundary or not, then resumed.
+    let args = train_args(root, "b", &cem);
+    let b = root.join("b");
+    let mut child = mosaud().args(&args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(600);
+    loop {
+        let text = std::fs::read_to_string(b.join("metrics.csv")).unwrap_or_default();
+        let planned = text.lines().filter(|l| l.contains(",planner/elite_value_mean,")).count();
+        if planned >= 6 || child.try_wait().unwrap().is_some() || Instant::now() > deadline {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(child.try_wait().unwrap().is_none(), "the run ended before its kill");
+    // SAFETY: `kill` only sends a signal to the child's pid, which is still ours to wait for.
+    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGKILL) }, 0);
+    child.wait().unwrap();
+    let out = run_to_end(&args);
+    assert!(out.contains("resuming"), "{out}");
+    assert_eq!(final_state(&a), final_state(&b), "final weights (D and the planner included) and replay");
+    assert_eq!(read(a.join("metrics.csv")), read(b.join("metrics.csv")));
+
+    // Other planner settings on the same folder are refused by key.
+    let out = mosaud()
+        .args(train_args(root, "b", &["--set", "online.planner=cem", "--set", "planner.cem.horizon=3"]))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("planner.cem.horizon"), "{err}");
+}

@@ -30,7 +30,9 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 pub mod overrides;
+pub mod planners;
 pub use overrides::apply_sets;
+pub use planners::{PLANNERS, PlannerSection, build_planner, planning_settings};
 
 /// `configs/<dataset>.toml`. Missing sections take their defaults (the reference values).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -57,6 +59,9 @@ pub struct MosaudConfig {
     /// `[dynamics]`: the skill dynamics model and its offline pretraining.
     #[serde(default)]
     pub dynamics: DynamicsConfig,
+    /// `[planner]`: the planners' tables (`online.planner` picks one).
+    #[serde(default)]
+    pub planner: PlannerSection,
 }
 
 impl MosaudConfig {

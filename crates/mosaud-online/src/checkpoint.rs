@@ -47,6 +47,9 @@ pub struct RunMeta {
     pub sac: SacConfig,
     pub explore: ExploreConfig,
     pub provenance: Provenance,
+    /// The resolved `[planner]` and `[dynamics]` settings of a MoSAUD run (absent for SUPE).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planning: Option<serde_json::Value>,
 }
 
 /// A checkpoint that cannot be used; names the file and the fix.
@@ -63,8 +66,20 @@ pub enum RunCheckpointError {
 }
 
 /// `(prefix, component)` of the state file, in a fixed order.
-fn components(run: &OnlineRun) -> [(&'static str, &dyn Checkpointable); 4] {
-    [("sac.", &run.agent), ("reward.", &run.explore.reward), ("rnd.", &run.explore.novelty), ("replay.", &run.replay)]
+/// The state's parts under their prefixes; the planner's and the dynamics model's only in a
+/// MoSAUD run.
+fn components(run: &OnlineRun) -> Vec<(&'static str, &dyn Checkpointable)> {
+    let mut parts: Vec<(&'static str, &dyn Checkpointable)> = vec![
+        ("sac.", &run.agent),
+        ("reward.", &run.explore.reward),
+        ("rnd.", &run.explore.novelty),
+        ("replay.", &run.replay),
+    ];
+    if let Some(p) = &run.planning {
+        parts.push(("planner.", p.planner.as_ref()));
+        parts.push(("dynamics.", p.dynamics.as_ref()));
+    }
+    parts
 }
 
 impl OnlineRun {
@@ -89,6 +104,7 @@ impl OnlineRun {
             sac: self.agent.config().clone(),
             explore: self.explore.reward.config().clone(),
             provenance: provenance.clone(),
+            planning: self.planning.as_ref().map(|p| p.settings.clone()),
         };
         atomic_write(&dir.join(META_FILE), &serde_json::to_vec_pretty(&meta).expect("serialisable"))?;
         // Only now is the older state file unreferenced.
@@ -124,6 +140,18 @@ impl OnlineRun {
         changed.extend(
             changed_fields(&meta.explore, self.explore.reward.config()).into_iter().map(|k| format!("explore.{k}")),
         );
+        // Wrapped in a struct: TOML has no top-level `None`. The settings' own keys are
+        // `planner.*` and `dynamics.*`.
+        #[derive(Serialize)]
+        struct Settings<'a> {
+            planning: &'a Option<serde_json::Value>,
+        }
+        let now = self.planning.as_ref().map(|p| p.settings.clone());
+        changed.extend(
+            changed_fields(&Settings { planning: &meta.planning }, &Settings { planning: &now })
+                .into_iter()
+                .map(|k| k.trim_start_matches("planning.").to_string()),
+        );
         if !changed.is_empty() {
             return Err(mismatch(format!(
                 "{} differ from the values saved in {} (only online.{} may change on resume)",
@@ -146,15 +174,17 @@ impl OnlineRun {
             });
         }
         let mut reader = StateReader::open(&state_path)?;
-        read_state(
-            &mut reader,
-            &mut [
-                ("sac.", &mut self.agent),
-                ("reward.", &mut self.explore.reward),
-                ("rnd.", &mut self.explore.novelty),
-                ("replay.", &mut self.replay),
-            ],
-        )?;
+        let mut parts: Vec<(&str, &mut dyn Checkpointable)> = vec![
+            ("sac.", &mut self.agent),
+            ("reward.", &mut self.explore.reward),
+            ("rnd.", &mut self.explore.novelty),
+            ("replay.", &mut self.replay),
+        ];
+        if let Some(p) = &mut self.planning {
+            parts.push(("planner.", p.planner.as_mut()));
+            parts.push(("dynamics.", p.dynamics.as_mut()));
+        }
+        read_state(&mut reader, &mut parts)?;
         self.set_counters(Counters { env_step: meta.env_step, skill_step: meta.skill_step, episode: meta.episode });
         Ok(Some(meta))
     }

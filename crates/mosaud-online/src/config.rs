@@ -59,9 +59,14 @@ pub struct OnlineConfig {
     /// Torch intra-op threads; 0: libtorch's default (may change on resume).
     #[serde(default)]
     pub threads: usize,
-    /// `none` (SUPE: the actor picks every skill) or a planner's name (issue 16).
+    /// `none` (SUPE: the actor picks every skill) or a planner's name (`cem`: MoSAUD), resolved
+    /// by the caller (`mosaud_config::planners`), never by this loop.
     #[serde(default = "d_planner")]
     pub planner: String,
+    /// Env step from which the planner picks the skills (the actor before it). The reference
+    /// fixes it at 20,000 in the code; the paper's Algorithm 1 plans at every step.
+    #[serde(default = "d_planner_start")]
+    pub planner_start: u64,
     /// Who picks the skills: the SAC actor (the method), or the VAE prior throughout with no
     /// learning at all (the no-learning baseline).
     #[serde(default)]
@@ -135,6 +140,9 @@ fn d_log_every() -> u64 {
 fn d_planner() -> String {
     "none".into()
 }
+fn d_planner_start() -> u64 {
+    20_000
+}
 
 impl Default for OnlineConfig {
     fn default() -> Self {
@@ -187,6 +195,7 @@ impl OnlineConfig {
         for (key, v) in [
             ("start_training", self.start_training),
             ("rnd_start", self.rnd_start),
+            ("planner_start", self.planner_start),
             ("eval_interval", self.eval_interval),
         ] {
             if v % h != 0 {
@@ -195,6 +204,16 @@ impl OnlineConfig {
         }
         if self.eval_interval == 0 {
             return bad("eval_interval", &0, "must be at least one skill step".into());
+        }
+        if self.planner_start < self.start_training {
+            return bad(
+                "planner_start",
+                &self.planner_start,
+                format!(
+                    "must not be before start_training ({}): the planner needs the learned models",
+                    self.start_training
+                ),
+            );
         }
         if self.rnd_start < self.start_training {
             return bad(
@@ -210,12 +229,8 @@ impl OnlineConfig {
                 "must be at least 1".into(),
             );
         }
-        if self.planner != "none" {
-            return bad(
-                "planner",
-                &self.planner,
-                "only \"none\" (SUPE) is built so far; the CEM planner is issue 16".into(),
-            );
+        if self.planner.trim().is_empty() {
+            return bad("planner", &"\"\"", "name a planner (\"cem\") or \"none\" for SUPE".into());
         }
         Ok(())
     }
@@ -240,6 +255,7 @@ impl OnlinePreset {
                 c.max_env_steps = 1_200;
                 c.start_training = 200;
                 c.rnd_start = 400;
+                c.planner_start = 600;
                 c.batch_size = 32;
                 c.utd_ratio = 2;
                 c.updates_per_step = 1;
@@ -268,6 +284,7 @@ impl OnlinePreset {
                 c.max_env_steps = d.max_env_steps;
                 c.start_training = d.start_training;
                 c.rnd_start = d.rnd_start;
+                c.planner_start = d.planner_start;
                 c.batch_size = d.batch_size;
                 c.utd_ratio = d.utd_ratio;
                 c.updates_per_step = d.updates_per_step;
@@ -297,7 +314,9 @@ mod tests {
         }
         let e = OnlineConfig { start_training: 5_001, ..c.clone() }.validate(4).unwrap_err().to_string();
         assert!(e.contains("online.start_training"), "{e}");
-        let e = OnlineConfig { planner: "cem".into(), ..c }.validate(4).unwrap_err().to_string();
-        assert!(e.contains("online.planner") && e.contains("issue 16"), "{e}");
+        let e = OnlineConfig { planner_start: 4_000, ..c.clone() }.validate(4).unwrap_err().to_string();
+        assert!(e.contains("online.planner_start") && e.contains("start_training"), "{e}");
+        let e = OnlineConfig { planner: " ".into(), ..c }.validate(4).unwrap_err().to_string();
+        assert!(e.contains("online.planner"), "{e}");
     }
 }

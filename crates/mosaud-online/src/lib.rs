@@ -21,12 +21,14 @@ pub mod config;
 pub mod diagnostics;
 pub mod eval;
 pub mod log;
+pub mod planning;
 pub mod replay;
 pub mod run;
 pub mod train;
 
 pub use checkpoint::{Provenance, RunCheckpointError, RunMeta};
 pub use config::{HighLevelPolicy, OnlineConfig, OnlinePreset};
+pub use planning::{CheckpointedDynamics, CheckpointedPlanner, Planning};
 pub use replay::ReplayBuffer;
 pub use run::{Counters, OnlineRun, RunInputs, StepReport};
 pub use train::{Finish, Progress, TrainError, open_run_dir, train};

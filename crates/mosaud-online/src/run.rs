@@ -5,11 +5,14 @@ use crate::batches::{gather, interleave, minibatches, step_sampler, uniform_indi
 use crate::config::OnlineConfig;
 use crate::diagnostics::q_diagnostics;
 use crate::eval::{EvalOutcome, eval_seeds, evaluate_policy, evaluate_prior};
+use crate::planning::Planning;
 use crate::replay::ReplayBuffer;
 use mosaud_base::seed::derive_seed;
 use mosaud_core::tanh_space::from_tanh;
 use mosaud_core::torch_setup::seed_torch;
-use mosaud_core::{Env, EnvError, Metrics, NoveltyBonus, RewardModel, SkillBatch, SkillModel, SkillPolicy};
+use mosaud_core::{
+    Env, EnvError, Metrics, NoveltyBonus, PlanningModels, RewardModel, SkillBatch, SkillModel, SkillPolicy,
+};
 use mosaud_env::{KitchenConfig, KitchenEnv, RewardMode, execute_skill};
 use mosaud_explore::{Explore, ExploreConfig, add_bonus_online, relabel_offline_with_metrics};
 use mosaud_sac::update::update_round;
@@ -35,6 +38,8 @@ pub struct RunInputs {
     /// Every labelled offline chunk (`mosaud_skills::labels_cached`).
     pub offline: SkillBatch,
     pub model: Arc<MjModel>,
+    /// The planner and dynamics model; `None` exactly when `online.planner = "none"` (SUPE).
+    pub planning: Option<Planning>,
 }
 
 /// Where the run is.
@@ -74,6 +79,7 @@ pub struct OnlineRun {
     pub(crate) agent: SacAgent,
     pub(crate) explore: Explore,
     pub(crate) replay: ReplayBuffer,
+    pub(crate) planning: Option<Planning>,
     pub(crate) counters: Counters,
     /// The observation the next skill starts from; `None` between episodes.
     obs: Option<Vec<f32>>,
@@ -84,7 +90,14 @@ pub struct OnlineRun {
 impl OnlineRun {
     /// Fresh models from the run's seed (SAC first, then r̂/m̂ and RND).
     pub fn new(inputs: RunInputs) -> Result<Self, EnvError> {
-        let RunInputs { online, env, sac, explore, vae, offline, model } = inputs;
+        let RunInputs { online, env, sac, explore, vae, offline, model, planning } = inputs;
+        if (online.planner == "none") != planning.is_none() {
+            return Err(EnvError::Config(format!(
+                "`online.planner` = {:?} needs {} planner and dynamics model",
+                online.planner,
+                if planning.is_none() { "a" } else { "no" }
+            )));
+        }
         let train_env = KitchenConfig { reward_mode: RewardMode::Training, ..env.clone() };
         seed_torch(derive_seed(online.seed, "online/init"));
         let agent = SacAgent::new(&sac, Device::Cpu);
@@ -100,6 +113,7 @@ impl OnlineRun {
             agent,
             explore,
             replay,
+            planning,
             counters: Counters::default(),
             obs: None,
             episode_return: 0.0,
@@ -158,6 +172,9 @@ impl OnlineRun {
                 let seed = derive_seed(c.seed, "env/train").wrapping_add(self.counters.episode);
                 self.counters.episode += 1;
                 (self.episode_return, self.episode_length) = (0.0, 0);
+                if let Some(p) = &mut self.planning {
+                    p.planner.reset();
+                }
                 self.env.reset(seed)?
             }
         };
@@ -169,11 +186,29 @@ impl OnlineRun {
         };
 
         // 1. Choose the skill: the VAE prior before `start_training` (and always for the
-        //    no-learning baseline), then the SAC actor.
+        //    no-learning baseline), then the SAC actor, then the planner from `planner_start`.
         let s = Tensor::from_slice(&obs).unsqueeze(0);
         let learning = c.policy.learns() && i >= c.start_training;
-        let skill = if learning { self.agent.sample(&s) } else { self.vae.prior_skill(&s, false) };
+        let planning_now = learning && self.planning.is_some() && i >= c.planner_start;
+        let skill = match &mut self.planning {
+            Some(p) if planning_now => {
+                let models = PlanningModels {
+                    dynamics: p.dynamics.as_ref(),
+                    reward: &self.explore,
+                    policy: &self.agent,
+                    value: &self.agent,
+                };
+                let plan = p.planner.plan(&s.squeeze_dim(0), &models);
+                report.training.extend(plan.metrics);
+                plan.skill.unsqueeze(0)
+            }
+            _ if learning => self.agent.sample(&s),
+            _ => self.vae.prior_skill(&s, false),
+        };
         let skill: Vec<f32> = Vec::try_from(skill.squeeze_dim(0)).expect("f32 skill");
+        if planning_now {
+            lap(&mut report, "plan");
+        }
 
         // 2–4. Execute it (sampled decoder actions, re-conditioned each step) and store it.
         let vae = &self.vae;
@@ -190,12 +225,14 @@ impl OnlineRun {
 
         // 5. SAC rounds on interleaved offline/online batches.
         // 6. The RM on the last round's bonus-free online half.
+        let mut combined = None;
         if learning {
-            let (metrics, last_online) = self.sac_rounds();
-            report.training = metrics;
+            let (metrics, last_online, last_combined) = self.sac_rounds();
+            report.training.extend(metrics);
             lap(&mut report, "sac");
             report.training.extend(self.reward_model_update(&last_online));
             lap(&mut report, "rm");
+            combined = Some(last_combined);
         }
         // 7. RND on the newest transition.
         if c.policy.learns() && i >= c.rnd_start {
@@ -207,6 +244,11 @@ impl OnlineRun {
             report.eval = Some(self.evaluate(i)?);
             report.eval_env_step = i;
             lap(&mut report, "eval");
+        }
+        // 9. The dynamics model on the last round's combined batch (target s_{t+H}).
+        if let (Some(p), Some(batch)) = (self.planning.as_mut().filter(|p| p.train_dynamics_online), &combined) {
+            report.training.extend(p.dynamics.update(batch));
+            lap(&mut report, "dynamics");
         }
         // 10. Episode end (truncation at 280 steps in the kitchen): reset at the next step.
         if outcome.transition.done {
@@ -220,14 +262,14 @@ impl OnlineRun {
         Ok(report)
     }
 
-    /// §7.2 step 5: `updates_per_step` rounds; returns their metrics and the last round's
-    /// online half without the bonus (for the RM).
-    fn sac_rounds(&mut self) -> (Metrics, SkillBatch) {
+    /// §7.2 step 5: `updates_per_step` rounds; returns their metrics, the last round's
+    /// online half without the bonus (for the RM) and its whole batch (for the dynamics).
+    fn sac_rounds(&mut self) -> (Metrics, SkillBatch, SkillBatch) {
         let c = &self.cfg;
         let (n_off, n_on) = c.round_rows();
         let mut rng = step_sampler(c.seed, self.counters.skill_step);
         let mut metrics = Metrics::new();
-        let mut last_online = None;
+        let (mut last_online, mut last_combined) = (None, None);
         let xc = self.explore.reward.config().clone();
         for _ in 0..c.updates_per_step {
             let online = self.replay.gather(&uniform_indices(&mut rng, self.replay.len(), n_on));
@@ -246,8 +288,9 @@ impl OnlineRun {
                 metrics.extend(q_diagnostics(&self.agent, batches.last().expect("utd_ratio ≥ 1")));
             }
             last_online = Some(online);
+            last_combined = Some(batch);
         }
-        (metrics, last_online.expect("updates_per_step ≥ 1"))
+        (metrics, last_online.expect("updates_per_step ≥ 1"), last_combined.expect("updates_per_step ≥ 1"))
     }
 
     /// §7.2 step 6: one r̂ and one m̂ step per minibatch-sized slice of `online` (20 × 128 in
