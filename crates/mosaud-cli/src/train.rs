@@ -129,9 +129,11 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     cfg.sac.validate().with_context(|| format!("config {source}"))?;
     cfg.explore.validate().with_context(|| format!("config {source}"))?;
     cfg.online.validate(cfg.skills.horizon).with_context(|| format!("config {source}"))?;
+    // MoSAUD: the planner `online.planner` names (checked before any long work) and the
+    // dynamics model it plans with.
+    let planner = mosaud_config::build_planner(&cfg).with_context(|| format!("config {source}"))?;
     let prepared = prepare_skills(&cfg, &source)?;
-    // MoSAUD: the planner `online.planner` names and the dynamics model it plans with.
-    let planning = match mosaud_config::build_planner(&cfg)? {
+    let planning = match planner {
         None => None,
         Some(planner) => Some(Planning {
             planner,
