@@ -266,14 +266,17 @@ impl OnlinePreset {
                 c.log_every = 10;
             }
             OnlinePreset::Cpu => {
-                // 15,000 skill steps of 6 critic steps (a fifth of the reference's env steps,
-                // 1/13 of its updates per skill step): what 2 cores do in about 45 minutes.
+                // 15,000 skill steps (a fifth of the reference's env steps) of 4 rounds of one
+                // critic step each: the reference's 4 actor and 4 temperature steps per skill
+                // step, so α falls from 1.0 on the reference's schedule per env step (with 1
+                // round it fell 4× slower and the policy stayed near-uniform for most of the
+                // run), and 4 of its 80 critic steps: what 2 cores do in about 45 minutes.
                 // Phases, batch size, offline ratio and every network number stay the
                 // reference's.
                 c.max_env_steps = 60_000;
                 c.batch_size = 256;
-                c.utd_ratio = 6;
-                c.updates_per_step = 1;
+                c.utd_ratio = 1;
+                c.updates_per_step = 4;
                 c.eval_interval = 5_000;
                 c.eval_episodes = 10;
                 c.checkpoint_every = 500;
