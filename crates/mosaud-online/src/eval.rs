@@ -198,14 +198,19 @@ pub fn evaluate_policy(
     threads: usize,
 ) -> Result<EvalOutcome, EnvError> {
     let vc = vae.config();
-    let checks = [
+    check_sizes(&[
         ("SAC obs_dim", actor.obs_dim(), "at most the agent observation size", actor.obs_dim() <= AGENT_OBS_DIM),
         ("SAC skill_dim", actor.skill_dim(), "equal to the skills skill_dim", actor.skill_dim() == vc.skill_dim),
-    ];
-    if let Some((what, value, rule, _)) = checks.iter().find(|c| !c.3) {
-        return Err(EnvError::Config(format!("evaluation: {what} = {value} must be {rule}")));
-    }
+    ])?;
     evaluate_with(model, run_env, HighLevel::Actor(actor.clone()), actor.obs_dim(), vae, seeds, threads)
+}
+
+/// The first failed `(what, value, rule, holds)` as an [`EnvError::Config`].
+fn check_sizes(checks: &[(&str, usize, &str, bool)]) -> Result<(), EnvError> {
+    match checks.iter().find(|c| !c.3) {
+        Some((what, value, rule, _)) => Err(EnvError::Config(format!("evaluation: {what} = {value} must be {rule}"))),
+        None => Ok(()),
+    }
 }
 
 /// [`evaluate_policy`] with skills sampled from the VAE's prior instead of an actor: the
@@ -233,14 +238,11 @@ fn evaluate_with(
     threads: usize,
 ) -> Result<EvalOutcome, EnvError> {
     let vc = vae.config();
-    let checks = [
+    check_sizes(&[
         ("skills obs_dim", vc.obs_dim, "at most the agent observation size", vc.obs_dim <= AGENT_OBS_DIM),
         ("skills action_dim", vc.action_dim, "equal to the kitchen action size", vc.action_dim == ACTION_DIM),
         ("skills horizon", vc.horizon, "at least 1", vc.horizon >= 1),
-    ];
-    if let Some((what, value, rule, _)) = checks.iter().find(|c| !c.3) {
-        return Err(EnvError::Config(format!("evaluation: {what} = {value} must be {rule}")));
-    }
+    ])?;
     let decoder = FrozenGaussianMlp::from_named(&vae.named_tensors(), "decoder.", (vc.log_std_min, vc.log_std_max))
         .map_err(|e| EnvError::Config(format!("evaluation: {e}")))?;
     let env = eval_env_config(run_env);
