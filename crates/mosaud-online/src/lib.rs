@@ -22,9 +22,11 @@ pub mod diagnostics;
 pub mod eval;
 pub mod log;
 pub mod planning;
+pub mod presets;
 pub mod replay;
 pub mod run;
 pub mod train;
+mod updates;
 
 pub use checkpoint::{Provenance, RunCheckpointError, RunMeta};
 pub use config::{HighLevelPolicy, OnlineConfig, OnlinePreset};

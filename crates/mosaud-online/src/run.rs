@@ -1,21 +1,16 @@
 //! The online loop, one skill step at a time in the reference's order
 //! (`reference-algorithm.md` §7.1–§7.3). Read [`OnlineRun::skill_step`] top to bottom.
 
-use crate::batches::{gather, interleave, minibatches, step_sampler, uniform_indices};
 use crate::config::OnlineConfig;
-use crate::diagnostics::q_diagnostics;
 use crate::eval::{EvalOutcome, eval_seeds, evaluate_policy, evaluate_prior};
 use crate::planning::Planning;
 use crate::replay::ReplayBuffer;
 use mosaud_base::seed::derive_seed;
 use mosaud_core::tanh_space::from_tanh;
 use mosaud_core::torch_setup::seed_torch;
-use mosaud_core::{
-    Env, EnvError, Metrics, NoveltyBonus, PlanningModels, RewardModel, SkillBatch, SkillModel, SkillPolicy,
-};
+use mosaud_core::{Env, EnvError, Metrics, NoveltyBonus, PlanningModels, SkillBatch, SkillModel, SkillPolicy};
 use mosaud_env::{KitchenConfig, KitchenEnv, RewardMode, execute_skill};
-use mosaud_explore::{Explore, ExploreConfig, add_bonus_online, relabel_offline_with_metrics};
-use mosaud_sac::update::update_round;
+use mosaud_explore::{Explore, ExploreConfig};
 use mosaud_sac::{SacAgent, SacConfig};
 use mosaud_skills::SkillVae;
 use mujoco_rs::prelude::MjModel;
@@ -260,47 +255,6 @@ impl OnlineRun {
             self.obs = Some(outcome.transition.next_observation);
         }
         Ok(report)
-    }
-
-    /// §7.2 step 5: `updates_per_step` rounds; returns their metrics, the last round's
-    /// online half without the bonus (for the RM) and its whole batch (for the dynamics).
-    fn sac_rounds(&mut self) -> (Metrics, SkillBatch, SkillBatch) {
-        let c = &self.cfg;
-        let (n_off, n_on) = c.round_rows();
-        let mut rng = step_sampler(c.seed, self.counters.skill_step);
-        let mut metrics = Metrics::new();
-        let (mut last_online, mut last_combined) = (None, None);
-        let xc = self.explore.reward.config().clone();
-        for _ in 0..c.updates_per_step {
-            let online = self.replay.gather(&uniform_indices(&mut rng, self.replay.len(), n_on));
-            let online_sac = add_bonus_online(&online, &self.explore, &xc);
-            let (batch, relabel_metrics) = if n_off == 0 {
-                (online_sac, Metrics::new())
-            } else {
-                let offline = gather(&self.offline, &uniform_indices(&mut rng, self.offline.len(), n_off));
-                let (offline, m) = relabel_offline_with_metrics(&offline, &self.explore, &xc);
-                (interleave(&offline, &online_sac), m)
-            };
-            let batches = minibatches(&batch, c.utd_ratio);
-            metrics = update_round(&mut self.agent, &batches);
-            metrics.extend(relabel_metrics);
-            if n_off > 0 {
-                metrics.extend(q_diagnostics(&self.agent, batches.last().expect("utd_ratio ≥ 1")));
-            }
-            last_online = Some(online);
-            last_combined = Some(batch);
-        }
-        (metrics, last_online.expect("updates_per_step ≥ 1"), last_combined.expect("updates_per_step ≥ 1"))
-    }
-
-    /// §7.2 step 6: one r̂ and one m̂ step per minibatch-sized slice of `online` (20 × 128 in
-    /// the reference), on R itself: `online` never had the bonus added.
-    fn reward_model_update(&mut self, online: &SkillBatch) -> Metrics {
-        let mut metrics = Metrics::new();
-        for slice in minibatches(online, self.cfg.utd_ratio) {
-            metrics.extend(RewardModel::update(&mut self.explore.reward, &slice));
-        }
-        metrics
     }
 
     /// §12: the deterministic actor (or, for the baseline, the sampled prior) over sampled
