@@ -15,10 +15,13 @@
 //! - [`tensor_memory`]: raw views of a CPU tensor's memory for those fast paths (`unsafe`,
 //!   with their contract in `# Safety`; empty tensors and bounds handled).
 //! - [`omp`]: loops on libtorch's own OpenMP threads (for the fused kernels' rows).
+//! - [`heap`]: keep freed tensor memory in the process (glibc `mallopt`), so eager op chains
+//!   on MiB-sized activations do not fault in fresh pages at every op.
 //! - [`subnormals`]: flush-to-zero mode of the calling thread for CPU training (subnormal
 //!   arithmetic is slow), switched in a small C shim.
 
 pub mod adam;
+pub mod heap;
 pub mod init;
 pub mod lr_schedule;
 pub mod mlp;
