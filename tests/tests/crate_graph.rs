@@ -48,7 +48,7 @@ fn the_model_crates_share_the_traits_of_mosaud_core() {
 #[test]
 fn the_loop_and_the_planner_see_only_traits() {
     let online = dependencies(&["mosaud-online"]);
-    for concrete in ["mosaud-plan", "mosaud-dynamics"] {
+    for concrete in ["mosaud-plan", "mosaud-plan-mppi", "mosaud-dynamics"] {
         assert!(!names(&online).contains(&concrete), "mosaud-online depends on {concrete}:\n{online}");
     }
     let plan = dependencies(&["mosaud-plan"]);
@@ -56,4 +56,11 @@ fn the_loop_and_the_planner_see_only_traits() {
         assert!(!names(&plan).contains(&model), "mosaud-plan depends on {model}:\n{plan}");
     }
     assert!(names(&plan).contains(&"mosaud-core"));
+    // The MPPI planner: the only mosaud crates under it are the trait crates (no model, no
+    // loop, not the CEM crate).
+    let mppi = dependencies(&["mosaud-plan-mppi"]);
+    for dep in names(&mppi).into_iter().filter(|d| d.starts_with("mosaud-") && *d != "mosaud-plan-mppi") {
+        assert!(["mosaud-core", "mosaud-base"].contains(&dep), "mosaud-plan-mppi depends on {dep}:\n{mppi}");
+    }
+    assert!(names(&mppi).contains(&"mosaud-core"));
 }

@@ -175,7 +175,7 @@ fn bad_input_is_named() {
     let cases: [(&[&str], &[&str]); 5] = [
         (&["--set", "sac.tauu=1"], &["sac.tauu", "--set"]),
         (&["--set", "online.start_training=5"], &["online.start_training", "multiple"]),
-        (&["--set", "online.planner=mppi"], &["online.planner", "cem"]),
+        (&["--set", "online.planner=mpc"], &["online.planner", "cem", "mppi"]),
         (
             &["--set", "pretrain.dataset=/nonexistent/x.hdf5", "--set", "env.tasks=[\"kettle\"]"],
             &["/nonexistent/x.hdf5", "does not exist"],

@@ -6,10 +6,11 @@
 use crate::MosaudConfig;
 use mosaud_online::CheckpointedPlanner;
 use mosaud_plan::{Cem, CemSection};
+use mosaud_plan_mppi::{Mppi, MppiConfig};
 use serde::{Deserialize, Serialize};
 
 /// The names `online.planner` accepts; `none` is SUPE (the actor picks every skill).
-pub const PLANNERS: &[&str] = &["none", "cem"];
+pub const PLANNERS: &[&str] = &["none", "cem", "mppi"];
 
 /// `[planner]`: one table per planner; only the one `online.planner` names is used.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -19,6 +20,10 @@ pub struct PlannerSection {
     /// "paper"` and any key overriding it).
     #[serde(default)]
     pub cem: CemSection,
+    /// `[planner.mppi]`: MPPI as in TD-MPC2 (every key optional, defaults in
+    /// `mosaud_plan_mppi::config`).
+    #[serde(default)]
+    pub mppi: MppiConfig,
 }
 
 /// A bad `online.planner` or planner table, naming the key.
@@ -28,6 +33,8 @@ pub enum PlannerError {
     Unknown(String),
     #[error(transparent)]
     Cem(#[from] mosaud_plan::InvalidCemConfig),
+    #[error(transparent)]
+    Mppi(#[from] mosaud_plan_mppi::InvalidMppiConfig),
 }
 
 /// The planner `online.planner` names, or `None` for SUPE.
@@ -42,8 +49,16 @@ pub fn build_planner(cfg: &MosaudConfig) -> Result<Option<Box<dyn CheckpointedPl
             }
             Ok(Some(Box::new(Cem::new(c)?)))
         }
+        "mppi" => Ok(Some(Box::new(Mppi::new(resolved_mppi(cfg))?))),
         other => Err(PlannerError::Unknown(other.to_string())),
     }
+}
+
+/// `[planner.mppi]` with Z the SAC actor's unless the table sets `skill_dim`.
+fn resolved_mppi(cfg: &MosaudConfig) -> MppiConfig {
+    let mut c = cfg.planner.mppi.clone();
+    c.skill_dim.get_or_insert(cfg.sac.skill_dim);
+    c
 }
 
 /// What a MoSAUD run's checkpoint records of its planning settings: the resolved planner
@@ -51,6 +66,7 @@ pub fn build_planner(cfg: &MosaudConfig) -> Result<Option<Box<dyn CheckpointedPl
 pub fn planning_settings(cfg: &MosaudConfig) -> serde_json::Value {
     let planner = match cfg.online.planner.as_str() {
         "cem" => serde_json::to_value(CemSection::from(cfg.planner.cem.resolve())).expect("serialisable"),
+        "mppi" => serde_json::to_value(resolved_mppi(cfg)).expect("serialisable"),
         _ => serde_json::Value::Null,
     };
     serde_json::json!({
@@ -76,5 +92,29 @@ mod tests {
         cfg.planner.cem.elites = Some(0);
         let e = build_planner(&cfg).err().unwrap().to_string();
         assert!(e.contains("planner.cem.elites"), "{e}");
+    }
+
+    #[test]
+    fn mppi_builds_with_the_actors_skill_dim_and_records_its_table() {
+        let mut cfg = MosaudConfig::default();
+        cfg.online.planner = "mppi".into();
+        cfg.sac.skill_dim = 5;
+        assert!(build_planner(&cfg).unwrap().is_some());
+        let recorded = &planning_settings(&cfg)["planner"]["mppi"];
+        assert_eq!(recorded["skill_dim"], 5, "Z from sac.skill_dim: {recorded}");
+        assert_eq!((recorded["elites"].as_u64(), recorded["discount"].as_f64()), (Some(64), Some(0.99)), "{recorded}");
+        assert!(recorded.get("momentum").is_none(), "the MPPI table, not the CEM's: {recorded}");
+        cfg.planner.mppi.skill_dim = Some(3);
+        assert_eq!(planning_settings(&cfg)["planner"]["mppi"]["skill_dim"], 3);
+        cfg.planner.mppi.elites = 0;
+        assert!(build_planner(&cfg).is_ok(), "elites = 0 weights every candidate");
+
+        cfg.planner.mppi.elites = 10_000;
+        let e = build_planner(&cfg).err().unwrap().to_string();
+        assert!(e.contains("planner.mppi.elites"), "{e}");
+        let e = toml::from_str::<PlannerSection>("[mppi]\nnum_elites = 3").unwrap_err().to_string();
+        assert!(e.contains("num_elites"), "{e}");
+        let e = toml::from_str::<PlannerSection>("[mpi]").unwrap_err().to_string();
+        assert!(e.contains("mpi") && e.contains("mppi"), "{e}");
     }
 }
