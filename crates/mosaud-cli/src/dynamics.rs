@@ -17,6 +17,8 @@ use mosaud_dynamics::{
 };
 use std::path::PathBuf;
 
+use crate::dynamics_report as report;
+
 #[derive(Args)]
 pub struct DynamicsArgs {
     #[command(subcommand)]
@@ -31,6 +33,13 @@ enum DynamicsCommand {
     /// checkpoint is recorded). Example:
     /// `mosaud dynamics pretrain --config configs/kitchen-complete.toml --preset cpu`
     Pretrain(TrainArgs),
+    /// The k-step open-loop prediction error of D (k = 1..5 skill steps) on the held-out
+    /// episodes, per state group, beside the copy-the-state baseline and, where the dataset's
+    /// simulator states can be recreated, against executing the skills in KitchenEnv; for
+    /// one or more models (offline pretrain folders, online MoSAUD run folders). Prints
+    /// markdown tables; `--out-png` draws them. Example:
+    /// `mosaud dynamics report --config configs/kitchen-complete.toml --preset cpu --out-png dyn.png`
+    Report(report::ReportArgs),
 }
 
 /// Where the offline dynamics checkpoint of a config lives.
@@ -41,6 +50,7 @@ pub fn dynamics_dir(cfg: &MosaudConfig) -> PathBuf {
 pub fn run(args: &DynamicsArgs) -> Result<()> {
     match &args.command {
         DynamicsCommand::Pretrain(a) => pretrain(a),
+        DynamicsCommand::Report(a) => report::run(a),
     }
 }
 

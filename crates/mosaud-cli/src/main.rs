@@ -4,6 +4,8 @@ mod curves;
 mod data;
 mod doctor;
 mod dynamics;
+mod dynamics_report;
+mod plan;
 mod pretrain;
 mod sac;
 mod skills;
@@ -34,11 +36,13 @@ enum Command {
     /// and report on any kitchen dataset file.
     Data(data::DataArgs),
     /// The skill dynamics model D(s, skill) → s_{t+H}: pretrain it offline on the labelled
-    /// chunks of the run's dataset.
+    /// chunks of the run's dataset, and report its k-step open-loop error on held-out episodes.
     Dynamics(dynamics::DynamicsArgs),
     /// Report the linked libtorch and MuJoCo, threads, CUDA and the kitchen model (used by
     /// `cargo xtask doctor`).
     Doctor(doctor::DoctorArgs),
+    /// Planner tools: benchmark a plan call against the model calls it is made of.
+    Plan(plan::PlanArgs),
     /// Pretrain the skill model (SUPE/OPAL trajectory VAE) on an offline dataset, with
     /// progress, a metrics CSV and resumable checkpoints.
     Pretrain(pretrain::PretrainArgs),
@@ -58,12 +62,19 @@ fn main() {
         .with_env_filter(EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")))
         .with_writer(std::io::stderr)
         .init();
+    // Before any torch work: freed activations stay in the heap rather than being unmapped
+    // and faulted in again at the next op (`mosaud_nn::heap`). MOSAUD_MALLOC_DEFAULTS=1 keeps
+    // glibc's defaults, for A/B timing.
+    if std::env::var_os("MOSAUD_MALLOC_DEFAULTS").is_none_or(|v| v != "1") {
+        mosaud_nn::heap::retain_freed_memory();
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Curves(args) => curves::run(&args),
         Command::Data(args) => data::run(&args),
         Command::Doctor(args) => doctor::run(&args),
         Command::Dynamics(args) => dynamics::run(&args),
+        Command::Plan(args) => plan::run(&args),
         Command::Pretrain(args) => pretrain::run(&args),
         Command::Skills(args) => skills::run(&args),
         Command::Sac(args) => sac::run(&args),

@@ -14,6 +14,9 @@
 //!   the skill checkpoint whose labels trained D.
 //! - [`state_groups`]: the kitchen observation's robot and per-object index groups and
 //!   [`group_errors`], to see which part of the state D gets wrong.
+//! - [`report`]: the k-step open-loop error of D along chains of consecutive labelled
+//!   chunks ([`build_chains`], [`rollout`], [`open_loop_errors`]) beside the copy-state
+//!   baseline (`mosaud dynamics report`).
 //!
 //! **Reference and paper.** The network, its initialisation, the loss, the optimiser (AdamW
 //! with decay 0) and the online update — one step per skill step from env step 5,000 on the
@@ -33,6 +36,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod model;
 pub mod offline;
+pub mod report;
 pub mod state_groups;
 
 pub use checkpoint::{
@@ -41,4 +45,7 @@ pub use checkpoint::{
 pub use config::{DynamicsConfig, InvalidDynamicsConfig, OfflinePretrainConfig};
 pub use model::ResidualDynamics;
 pub use offline::{EvalPoint, OfflineError, OfflineReport, pretrain_offline, split_batch, split_by_episode};
+pub use report::{
+    Depth, GroupedMse, KStepErrors, Rollout, Window, build_chains, grouped_mse, open_loop_errors, rollout,
+};
 pub use state_groups::{KITCHEN_GROUPS, StateGroup, group_errors, group_means};

@@ -60,7 +60,7 @@ pub struct OnlineConfig {
     /// Torch intra-op threads; 0: libtorch's default (may change on resume).
     #[serde(default)]
     pub threads: usize,
-    /// `none` (SUPE: the actor picks every skill) or a planner's name (`cem`: MoSAUD), resolved
+    /// `none` (SUPE: the actor picks every skill) or a planner's name (`cem`, `mppi`: MoSAUD), resolved
     /// by the caller (`mosaud_config::planners`), never by this loop.
     #[serde(default = "d_planner")]
     pub planner: String,
@@ -72,6 +72,19 @@ pub struct OnlineConfig {
     /// learning at all (the no-learning baseline).
     #[serde(default)]
     pub policy: HighLevelPolicy,
+    /// Who picks the skills in evaluation: `actor` (its tanh(mean), the reference §12) or
+    /// `planner` (MoSAUD runs only; from `planner_start` on, the actor before).
+    #[serde(default)]
+    pub eval_policy: EvalPolicy,
+}
+
+/// `online.eval_policy`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EvalPolicy {
+    #[default]
+    Actor,
+    Planner,
 }
 
 /// `online.policy`.
@@ -233,6 +246,13 @@ impl OnlineConfig {
         if self.planner.trim().is_empty() {
             return bad("planner", &"\"\"", "name a planner (\"cem\") or \"none\" for SUPE".into());
         }
+        if self.eval_policy == EvalPolicy::Planner && (self.planner == "none" || !self.policy.learns()) {
+            return bad(
+                "eval_policy",
+                &"\"planner\"",
+                "needs a planner (`online.planner`) and `online.policy = \"sac\"`; use \"actor\"".into(),
+            );
+        }
         Ok(())
     }
 }
@@ -257,7 +277,9 @@ mod tests {
         assert!(e.contains("online.start_training"), "{e}");
         let e = OnlineConfig { planner_start: 4_000, ..c.clone() }.validate(4).unwrap_err().to_string();
         assert!(e.contains("online.planner_start") && e.contains("start_training"), "{e}");
-        let e = OnlineConfig { planner: " ".into(), ..c }.validate(4).unwrap_err().to_string();
+        let e = OnlineConfig { planner: " ".into(), ..c.clone() }.validate(4).unwrap_err().to_string();
         assert!(e.contains("online.planner"), "{e}");
+        let e = OnlineConfig { eval_policy: EvalPolicy::Planner, ..c }.validate(4).unwrap_err().to_string();
+        assert!(e.contains("online.eval_policy") && e.contains("online.planner"), "{e}");
     }
 }

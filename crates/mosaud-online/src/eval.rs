@@ -128,7 +128,22 @@ impl Drop for Episode {
     }
 }
 
-fn row(obs: &[f32], dim: usize) -> Tensor {
+/// The decoder's sampled action `clip(μ_a + exp(log σ_a)·ε, −1, 1)` for `obs [1, S_vae]` and the
+/// raw latent `[1, Z]`, one `rng.normal()` per action entry.
+pub(crate) fn decoder_action(
+    decoder: &FrozenGaussianMlp,
+    obs: Tensor,
+    latent: &Tensor,
+    rng: &mut Xoshiro256,
+) -> Vec<f32> {
+    let (mean, log_std) = decoder.forward(&Tensor::cat(&[obs, latent.shallow_clone()], -1));
+    let mean = Vec::<f32>::try_from(mean.reshape([-1])).expect("float [1, A]");
+    let log_std = Vec::<f32>::try_from(log_std.reshape([-1])).expect("float [1, A]");
+    let noise = mean.iter().zip(&log_std).map(|(&m, &ls)| f64::from(m) + f64::from(ls).exp() * rng.normal());
+    noise.map(|a| a.clamp(-1.0, 1.0) as f32).collect()
+}
+
+pub(crate) fn row(obs: &[f32], dim: usize) -> Tensor {
     Tensor::from_slice(&obs[..dim]).unsqueeze(0)
 }
 
@@ -171,12 +186,7 @@ impl EpisodePolicy for Worker {
                 ep.decisions += 1;
             }
             ep.t += 1;
-            let x = Tensor::cat(&[row(obs, self.decoder_obs), ep.latent.shallow_clone()], -1);
-            let (mean, log_std) = self.decoder.forward(&x);
-            let mean = Vec::<f32>::try_from(mean.reshape([-1])).expect("float [1, A]");
-            let log_std = Vec::<f32>::try_from(log_std.reshape([-1])).expect("float [1, A]");
-            let noise = mean.iter().zip(&log_std).map(|(&m, &ls)| f64::from(m) + f64::from(ls).exp() * ep.rng.normal());
-            noise.map(|a| a.clamp(-1.0, 1.0) as f32).collect()
+            decoder_action(&self.decoder, row(obs, self.decoder_obs), &ep.latent, &mut ep.rng)
         })
     }
 }
@@ -228,6 +238,48 @@ pub fn evaluate_prior(
     evaluate_with(model, run_env, HighLevel::Prior(prior), vc.obs_dim, vae, seeds, threads)
 }
 
+/// What every evaluation needs of the skill model and the run's env: the checked decoder and
+/// the eval env config.
+pub(crate) struct EvalSetup {
+    pub decoder: FrozenGaussianMlp,
+    pub env: KitchenConfig,
+    pub horizon: usize,
+    pub decoder_obs: usize,
+}
+
+impl EvalSetup {
+    pub(crate) fn new(run_env: &KitchenConfig, vae: &SkillVae) -> Result<Self, EnvError> {
+        let vc = vae.config();
+        check_sizes(&[
+            ("skills obs_dim", vc.obs_dim, "at most the agent observation size", vc.obs_dim <= AGENT_OBS_DIM),
+            ("skills action_dim", vc.action_dim, "equal to the kitchen action size", vc.action_dim == ACTION_DIM),
+            ("skills horizon", vc.horizon, "at least 1", vc.horizon >= 1),
+        ])?;
+        let decoder = FrozenGaussianMlp::from_named(&vae.named_tensors(), "decoder.", (vc.log_std_min, vc.log_std_max))
+            .map_err(|e| EnvError::Config(format!("evaluation: {e}")))?;
+        Ok(Self { decoder, env: eval_env_config(run_env), horizon: vc.horizon, decoder_obs: vc.obs_dim })
+    }
+
+    /// The outcome of `episodes` (in seed order) with their decision counts.
+    pub(crate) fn outcome(&self, episodes: Vec<EpisodeResult>, skill_decisions: Vec<usize>) -> EvalOutcome {
+        let n = episodes.len().max(1) as f64;
+        let task_rates = self
+            .env
+            .tasks
+            .tasks()
+            .into_iter()
+            .map(|t| (t, episodes.iter().filter(|e| e.completed.contains(t)).count() as f64 / n))
+            .collect();
+        EvalOutcome {
+            round: 0,
+            mean_return: mosaud_env::eval::mean_return(&episodes),
+            episodes,
+            skill_decisions,
+            task_rates,
+        }
+    }
+}
+
 fn evaluate_with(
     model: &Arc<MjModel>,
     run_env: &KitchenConfig,
@@ -237,41 +289,20 @@ fn evaluate_with(
     seeds: &[u64],
     threads: usize,
 ) -> Result<EvalOutcome, EnvError> {
-    let vc = vae.config();
-    check_sizes(&[
-        ("skills obs_dim", vc.obs_dim, "at most the agent observation size", vc.obs_dim <= AGENT_OBS_DIM),
-        ("skills action_dim", vc.action_dim, "equal to the kitchen action size", vc.action_dim == ACTION_DIM),
-        ("skills horizon", vc.horizon, "at least 1", vc.horizon >= 1),
-    ])?;
-    let decoder = FrozenGaussianMlp::from_named(&vae.named_tensors(), "decoder.", (vc.log_std_min, vc.log_std_max))
-        .map_err(|e| EnvError::Config(format!("evaluation: {e}")))?;
-    let env = eval_env_config(run_env);
+    let setup = EvalSetup::new(run_env, vae)?;
     let log: DecisionLog = Arc::default();
     let make_worker = || Worker {
         high: high.clone(),
-        decoder: decoder.clone(),
-        horizon: vc.horizon,
+        decoder: setup.decoder.clone(),
+        horizon: setup.horizon,
         high_obs,
-        decoder_obs: vc.obs_dim,
+        decoder_obs: setup.decoder_obs,
         log: log.clone(),
     };
-    let episodes = mosaud_env::evaluate(model, &env, seeds, EvalOptions { threads }, make_worker)?;
+    let episodes = mosaud_env::evaluate(model, &setup.env, seeds, EvalOptions { threads }, make_worker)?;
     // An episode depends only on its seed, so a repeated seed has one decision count.
     let decided = log.lock().unwrap_or_else(|p| p.into_inner()).clone();
     let skill_decisions =
         episodes.iter().map(|e| decided.iter().find(|(s, _)| *s == e.seed).map_or(0, |&(_, n)| n)).collect();
-    let n = episodes.len().max(1) as f64;
-    let task_rates = env
-        .tasks
-        .tasks()
-        .into_iter()
-        .map(|t| (t, episodes.iter().filter(|e| e.completed.contains(t)).count() as f64 / n))
-        .collect();
-    Ok(EvalOutcome {
-        round: 0,
-        mean_return: mosaud_env::eval::mean_return(&episodes),
-        episodes,
-        skill_decisions,
-        task_rates,
-    })
+    Ok(setup.outcome(episodes, skill_decisions))
 }

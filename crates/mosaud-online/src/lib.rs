@@ -9,7 +9,8 @@
 //! - [`config`]: `[online]` ([`OnlineConfig`]) and the run-size presets.
 //! - [`replay`]: the online replay buffer of skill transitions.
 //! - [`batches`]: sampling and interleaving the offline and online halves of a SAC round.
-//! - [`eval`]: the evaluation protocol of §12.
+//! - [`eval`]: the evaluation protocol of §12; [`eval_planner`]: the same with the planner
+//!   picking the skills (`online.eval_policy = "planner"`).
 //! - [`run`]: [`OnlineRun`], the state and one skill step ([`OnlineRun::skill_step`]).
 //! - [`checkpoint`]: checkpoints between episodes and exact resume.
 //! - [`log`]: `metrics.csv` and `eval.csv`.
@@ -20,6 +21,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod diagnostics;
 pub mod eval;
+pub mod eval_planner;
 pub mod log;
 pub mod planning;
 pub mod presets;
@@ -29,7 +31,7 @@ pub mod train;
 mod updates;
 
 pub use checkpoint::{Provenance, RunCheckpointError, RunMeta};
-pub use config::{HighLevelPolicy, OnlineConfig, OnlinePreset};
+pub use config::{EvalPolicy, HighLevelPolicy, OnlineConfig, OnlinePreset};
 pub use planning::{CheckpointedDynamics, CheckpointedPlanner, Planning};
 pub use replay::ReplayBuffer;
 pub use run::{Counters, OnlineRun, RunInputs, StepReport};

@@ -1,8 +1,9 @@
 //! The online loop, one skill step at a time in the reference's order
 //! (`reference-algorithm.md` §7.1–§7.3). Read [`OnlineRun::skill_step`] top to bottom.
 
-use crate::config::OnlineConfig;
+use crate::config::{EvalPolicy, OnlineConfig};
 use crate::eval::{EvalOutcome, eval_seeds, evaluate_policy, evaluate_prior};
+use crate::eval_planner::{evaluate_planner, reseed_after_eval};
 use crate::planning::Planning;
 use crate::replay::ReplayBuffer;
 use mosaud_base::seed::derive_seed;
@@ -257,16 +258,37 @@ impl OnlineRun {
         Ok(report)
     }
 
-    /// §12: the deterministic actor (or, for the baseline, the sampled prior) over sampled
-    /// decoder actions on the eval env.
-    fn evaluate(&self, i: u64) -> Result<EvalOutcome, EnvError> {
-        let round = i / self.cfg.eval_interval;
-        let seeds = eval_seeds(self.cfg.seed, round, self.cfg.eval_episodes);
-        let threads = self.cfg.eval_threads;
-        let mut outcome = if self.cfg.policy.learns() {
-            evaluate_policy(&self.model, &self.env_config, &self.agent.actor_copy(), &self.vae, &seeds, threads)?
-        } else {
-            evaluate_prior(&self.model, &self.env_config, &self.vae, &seeds, threads)?
+    /// §12: the deterministic actor (or, for the baseline, the sampled prior; or, with
+    /// `eval_policy = "planner"` from `planner_start`, the planner) over sampled decoder
+    /// actions on the eval env.
+    fn evaluate(&mut self, i: u64) -> Result<EvalOutcome, EnvError> {
+        let c = &self.cfg;
+        let round = i / c.eval_interval;
+        let seeds = eval_seeds(c.seed, round, c.eval_episodes);
+        let with_planner = c.eval_policy == EvalPolicy::Planner && c.policy.learns() && i >= c.planner_start;
+        let mut outcome = match &mut self.planning {
+            Some(p) if with_planner => {
+                let models = PlanningModels {
+                    dynamics: p.dynamics.as_ref(),
+                    reward: &self.explore,
+                    policy: &self.agent,
+                    value: &self.agent,
+                };
+                let obs_dim = self.agent.config().obs_dim;
+                let (model, env) = (&self.model, &self.env_config);
+                let o = evaluate_planner(model, env, p.planner.as_mut(), &models, obs_dim, &self.vae, &seeds)?;
+                reseed_after_eval(c.seed, i);
+                o
+            }
+            _ if c.policy.learns() => evaluate_policy(
+                &self.model,
+                &self.env_config,
+                &self.agent.actor_copy(),
+                &self.vae,
+                &seeds,
+                c.eval_threads,
+            )?,
+            _ => evaluate_prior(&self.model, &self.env_config, &self.vae, &seeds, c.eval_threads)?,
         };
         outcome.round = round;
         Ok(outcome)

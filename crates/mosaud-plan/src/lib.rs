@@ -23,6 +23,8 @@
 //! - `tdmpc`: TD-MPC's CEM — mean ← 0.1·old + 0.9·new (`momentum_on = "new"`), γ = 0.99, min of two random
 //!   critics, warm start, optimistic reward r̂ + coef·b.
 //!
+//! [`bench`] times a plan call of any planner beside the model calls it is made of.
+//!
 //! When the planner acts (from env step 20,000 in the reference) is the online loop's choice.
 //!
 //! ## Randomness
@@ -32,6 +34,7 @@
 //! `randn [Z]`. The reference's JAX key reuse (one key for all actor samples of a decision,
 //! the last sampling key for the elite choice) is not reproduced: see [`cem`].
 
+pub mod bench;
 pub mod cem;
 pub mod config;
 pub mod section;

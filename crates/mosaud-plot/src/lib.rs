@@ -5,6 +5,8 @@
 //! groups them by label (e.g. three seeds of one method), [`curves`] draws eval return
 //! against env steps into a PNG, and [`summary`] computes the numbers of the results table
 //! (final return, mean of the last evaluations; mean ± std over a group's runs).
+//! [`dynamics_errors`] draws the k-step prediction errors of `mosaud dynamics report` (one
+//! log-scale panel per state group) and writes their markdown tables.
 //!
 //! Text is drawn from font8x8's bitmap glyphs ([`glyphs`]) because a fresh machine has no
 //! system TrueType fonts and plotters' font features are disabled in this workspace. Like
@@ -15,6 +17,7 @@
 //! input.
 
 pub mod curves;
+pub mod dynamics_errors;
 pub mod error;
 pub mod eval_csv;
 pub mod glyphs;
@@ -22,6 +25,7 @@ pub mod runs;
 pub mod summary;
 
 pub use curves::{CurveSpec, Group, draw_curves};
+pub use dynamics_errors::{Dash, ErrorPanel, ErrorSeries, ErrorSpec, draw_errors, error_tables};
 pub use error::PlotError;
 pub use eval_csv::{EvalPoint, read_eval_csv};
 pub use runs::{RunGroup, RunSpec, load_groups};
