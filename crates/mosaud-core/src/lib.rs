@@ -24,6 +24,7 @@
 
 pub mod checkpoint;
 pub mod dynamics;
+pub mod imagination;
 pub mod planner;
 pub mod policy;
 pub mod reward;

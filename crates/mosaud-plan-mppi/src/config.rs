@@ -22,32 +22,12 @@
 //! candidate is weighted: the classic MPPI of Williams et al. (information-theoretic MPC),
 //! with λ = 1/temperature.
 
+pub use mosaud_core::imagination::{PlanReward, Terminal};
 use mosaud_core::tanh_space::TANH_EPS;
 use serde::{Deserialize, Serialize};
 
 /// Z outside the registry when `skill_dim` is not set (the project's `sac.skill_dim`).
 pub const DEFAULT_SKILL_DIM: usize = 8;
-
-/// The terminal value Q̄(s_H, ã′), ã′ ~ π_hi(s_H), from the `[E, N]` critic ensemble.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Terminal {
-    /// Mean over all E critics (the reference's choice for its CEM).
-    MeanAll,
-    /// Minimum of 2 members drawn without replacement (`randperm(E)[:2]`), once per
-    /// iteration for all candidates. Needs E ≥ 2.
-    MinTwo,
-}
-
-/// The per-step reward of the imagined return.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PlanReward {
-    /// r̂(s, ã) only, no bonus.
-    Model,
-    /// r̂ + coef · b(s, ã), [`mosaud_core::OptimisticReward::optimistic`].
-    Optimistic,
-}
 
 /// The `[planner.mppi]` table: every key concrete except `skill_dim` (see the module table).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -25,27 +25,28 @@
 //! takes no noise argument and draws fresh noise from torch's generator, and torch has no
 //! key to reuse, so here every draw is fresh (TD-MPC's behaviour).
 
-use crate::config::{CemConfig, InvalidCemConfig, MomentumOn, Output, PlanReward, Terminal};
+use crate::config::{CemConfig, InvalidCemConfig, MomentumOn, Output};
 use crate::trace::{CemIteration, CemTrace};
 use mosaud_core::error::CheckpointError;
-use mosaud_core::state::{Checkpointable, StateReader, u64_tensor};
+use mosaud_core::imagination::{ValueRule, WarmStart, imagined_return, policy_rollout};
+use mosaud_core::state::{Checkpointable, StateReader};
 use mosaud_core::{Plan, Planner, PlanningModels};
-use tch::{Device, Kind, Tensor};
+use tch::{Kind, Tensor};
 
 /// The CEM planner. State across decisions: the warm-start mean (only with
 /// `warm_start = true`), cleared by [`Planner::reset`] and saved by [`Checkpointable`].
 #[derive(Debug)]
 pub struct Cem {
     config: CemConfig,
-    /// `[H, Z]` the previous decision's final mean (on the CPU after a checkpoint load).
-    prev_mean: Option<Tensor>,
+    /// The previous decision's final mean `[H, Z]` (on the CPU after a checkpoint load).
+    warm: WarmStart,
 }
 
 impl Cem {
     /// A planner with `config`, checked by [`CemConfig::validate`].
     pub fn new(config: CemConfig) -> Result<Self, InvalidCemConfig> {
         config.validate()?;
-        Ok(Self { config, prev_mean: None })
+        Ok(Self { warm: WarmStart::new(config.horizon, config.skill_dim), config })
     }
 
     pub fn config(&self) -> &CemConfig {
@@ -54,7 +55,7 @@ impl Cem {
 
     /// `[H, Z]` the mean the next decision will shift and start from, if any.
     pub fn warm_start_mean(&self) -> Option<&Tensor> {
-        self.prev_mean.as_ref()
+        self.warm.mean()
     }
 
     /// [`Planner::plan`] with the per-iteration internals. `s`: `[S]`.
@@ -72,17 +73,13 @@ impl Cem {
         let (clip, mom) = (c.sample_clip, c.momentum);
 
         // Policy trajectories, once per decision: [H, P, Z].
-        let policy_skills = self.policy_rollout(s, m);
+        let policy_skills = policy_rollout(s, m, (c.horizon, c.policy_trajectories, c.skill_dim), "planner.cem");
+        let rule = ValueRule { discount: c.discount, reward: c.reward, terminal: c.terminal };
 
         // Initial distribution: mean 0 (or the previous mean shifted by one step), std σ⁰.
-        let warm = self.prev_mean.take().filter(|_| c.warm_start);
+        let warm = self.warm.take_shifted(s.device()).filter(|_| c.warm_start);
         let warm_started = warm.is_some();
-        let mut mean = match warm {
-            Some(prev) => {
-                Tensor::cat(&[prev.to_device(s.device()).narrow(0, 1, h - 1), Tensor::zeros([1, z], opts)], 0)
-            }
-            None => Tensor::zeros([h, z], opts),
-        };
+        let mut mean = warm.unwrap_or_else(|| Tensor::zeros([h, z], opts));
         let mut std = Tensor::full([h, z], c.init_std, opts);
         let init_mean = mean.shallow_clone();
 
@@ -92,7 +89,7 @@ impl Cem {
             let noise = Tensor::randn([h, c.samples as i64, z], opts);
             let samples = (mean.unsqueeze(1) + std.unsqueeze(1) * noise).clamp(-clip, clip);
             let candidates = Tensor::cat(&[&samples, &policy_skills], 1);
-            let values = self.imagined_return(s, &candidates, m);
+            let values = imagined_return(s, &candidates, m, &rule, "planner.cem");
 
             // Elites and their softmax weights.
             let (elite_values, elite_indices) = values.topk(k, 0, true, true);
@@ -136,70 +133,9 @@ impl Cem {
         let skill = (&centre + std.get(0) * Tensor::randn([z], opts)).clamp(-clip, clip);
 
         if c.warm_start {
-            self.prev_mean = Some(mean.shallow_clone());
+            self.warm.keep(&mean);
         }
         CemTrace { policy_skills, init_mean, warm_started, iterations, chosen_elite, centre, skill }
-    }
-
-    /// `[H, P, Z]`: P copies of `s`, ã_t ~ π_hi(s_t), s_{t+1} = D(s_t, ã_t) (H policy
-    /// samples, H − 1 dynamics calls: the last state is not needed). The samples are not
-    /// clipped (the reference appends them as drawn).
-    fn policy_rollout(&self, s: &Tensor, m: &PlanningModels<'_>) -> Tensor {
-        let c = &self.config;
-        let (h, p) = (c.horizon, c.policy_trajectories as i64);
-        if p == 0 {
-            return Tensor::zeros([h as i64, 0, c.skill_dim as i64], (Kind::Float, s.device()));
-        }
-        let mut state = s.unsqueeze(0).repeat([p, 1]);
-        let mut skills = Vec::with_capacity(h);
-        for t in 0..h {
-            let skill = m.policy.sample(&state);
-            if t + 1 < h {
-                state = m.dynamics.predict(&state, &skill);
-            }
-            skills.push(skill);
-        }
-        let skills = Tensor::stack(&skills, 0);
-        assert_eq!(
-            skills.size()[2],
-            c.skill_dim as i64,
-            "the policy's skills do not have planner.cem.skill_dim columns"
-        );
-        skills
-    }
-
-    /// `[N]`: V = Σ_{t<H} γ^t r(s_t, ã_t) + γ^H Q̄(s_H, ã′), ã′ ~ π_hi(s_H), s_t rolled
-    /// forward from `s` with D. `candidates`: `[H, N, Z]`.
-    fn imagined_return(&self, s: &Tensor, candidates: &Tensor, m: &PlanningModels<'_>) -> Tensor {
-        let c = &self.config;
-        let n = candidates.size()[1];
-        let mut state = s.unsqueeze(0).repeat([n, 1]);
-        let mut value = Tensor::zeros([n], (Kind::Float, s.device()));
-        let mut discount = 1.0;
-        for t in 0..c.horizon as i64 {
-            let skill = candidates.get(t);
-            let r = match c.reward {
-                PlanReward::Model => m.reward.reward_model().reward(&state, &skill),
-                PlanReward::Optimistic => m.reward.optimistic(&state, &skill),
-            };
-            value += r * discount;
-            state = m.dynamics.predict(&state, &skill);
-            discount *= c.discount;
-        }
-        let q = m.value.q_values(&state, &m.policy.sample(&state));
-        let terminal = match c.terminal {
-            Terminal::MeanAll => q.mean_dim(0, false, None::<Kind>),
-            Terminal::MinTwo => {
-                let e = q.size()[0];
-                assert!(
-                    e >= 2,
-                    "planner.cem.terminal = \"min_two\" needs at least 2 critics, the value function has {e}"
-                );
-                let pair = Tensor::randperm(e, (Kind::Int64, q.device())).narrow(0, 0, 2);
-                q.index_select(0, &pair).min_dim(0, false).0
-            }
-        };
-        value + terminal * discount
     }
 }
 
@@ -210,37 +146,17 @@ impl Planner for Cem {
 
     /// Drops the warm-start mean (episode start).
     fn reset(&mut self) {
-        self.prev_mean = None;
+        self.warm.clear();
     }
 }
 
-/// `warm_start.valid` (1 when a previous mean is kept, else 0) and `warm_start.mean`
-/// (`[H, Z]`, zeros when not valid).
+/// The warm-start mean ([`WarmStart`]'s `warm_start.valid` and `warm_start.mean`).
 impl Checkpointable for Cem {
     fn state_tensors(&self) -> Vec<(String, Tensor)> {
-        let shape = [self.config.horizon as i64, self.config.skill_dim as i64];
-        let mean = match &self.prev_mean {
-            Some(m) => m.shallow_clone(),
-            None => Tensor::zeros(shape, (Kind::Float, Device::Cpu)),
-        };
-        vec![
-            ("warm_start.valid".into(), u64_tensor(u64::from(self.prev_mean.is_some()))),
-            ("warm_start.mean".into(), mean),
-        ]
+        self.warm.state_tensors()
     }
 
     fn load_state(&mut self, reader: &mut StateReader) -> Result<(), CheckpointError> {
-        let shape = [self.config.horizon as i64, self.config.skill_dim as i64];
-        let valid = reader.get_u64("warm_start.valid")?;
-        let mean = reader.get_shaped("warm_start.mean", &shape)?;
-        self.prev_mean = match valid {
-            0 => None,
-            1 => Some(mean.to_kind(Kind::Float).copy()),
-            v => {
-                let detail = format!("warm_start.valid is {v}, expected 0 or 1");
-                return Err(CheckpointError::Format { path: reader.path().to_path_buf(), detail });
-            }
-        };
-        Ok(())
+        self.warm.load_state(reader)
     }
 }

@@ -22,6 +22,7 @@
 //! schedules (§10 row 6) are not offered; the bonus coefficient of `optimistic` is the
 //! [`mosaud_core::OptimisticReward`]'s own (8.0 in the reference).
 
+pub use mosaud_core::imagination::{PlanReward, Terminal};
 use mosaud_core::tanh_space::TANH_EPS;
 use serde::{Deserialize, Serialize};
 
@@ -48,28 +49,6 @@ pub enum MomentumOn {
     Old,
     /// `mean ← momentum·old + (1 − momentum)·new` (TD-MPC, SkiMo).
     New,
-}
-
-/// The terminal value Q̄(s_H, ã′), ã′ ~ π_hi(s_H), from the `[E, N]` critic ensemble.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Terminal {
-    /// Mean over all E critics (reference, paper).
-    MeanAll,
-    /// Minimum of 2 members drawn without replacement (`randperm(E)[:2]`), once per
-    /// iteration for all candidates (TD-MPC's twin-Q minimum over SAC's 10 critics).
-    /// Needs E ≥ 2.
-    MinTwo,
-}
-
-/// The per-step reward of the imagined return (§10 row 4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PlanReward {
-    /// r̂(s, ã) only, no bonus (reference; the paper's r_ν).
-    Model,
-    /// r̂ + coef · b(s, ã), [`mosaud_core::OptimisticReward::optimistic`] (`tdmpc`).
-    Optimistic,
 }
 
 /// How the executed skill comes out of the last iteration (§9.2 step 4, §10.1).
