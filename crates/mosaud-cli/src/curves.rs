@@ -31,7 +31,8 @@ pub struct CurvesArgs {
     /// The title above the plot, e.g. `--title "kitchen-mixed, 3 seeds"`.
     #[arg(long, value_name = "TEXT", default_value = "eval return")]
     title: String,
-    /// Also write the results table (final return and mean of the last 3 evals, mean ± std over each group's
+    /// Also write the results table (final return, mean of the last 3 evals, area under the
+    /// curve as a mean return, env steps to reach 1 / 2 / 3 tasks; mean ± std over each group's
     /// runs) to this markdown file, e.g. `--table plots/kitchen-mixed.md`; it is always printed to stdout.
     #[arg(long, value_name = "FILE.md")]
     table: Option<PathBuf>,

@@ -30,7 +30,7 @@ struct Cli {
 enum Command {
     /// Learning curves of runs (eval return against env steps) as a PNG, one colour per label
     /// with the mean over its runs, and the results table (final return, mean of the last 3
-    /// evals, mean ± std) in markdown.
+    /// evals, area under the curve, env steps to 1 / 2 / 3 tasks; mean ± std) in markdown.
     Curves(curves::CurvesArgs),
     /// Kitchen datasets: generate the scripted substitutes for kitchen-complete/-partial/-mixed,
     /// and report on any kitchen dataset file.

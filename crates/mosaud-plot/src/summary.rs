@@ -1,7 +1,9 @@
-//! The numbers of a results table: per run its final return (the last evaluation) and the
+//! The numbers of a results table: per run its final return (the last evaluation), the
 //! mean of its last [`LAST_K`] evaluations (less noisy than one evaluation of a few
-//! episodes), and per group (e.g. the seeds of one method) the mean and sample standard
-//! deviation of each over its runs, as a markdown table.
+//! episodes), the area under its curve ([`area_under_curve`], as a mean return) and the env
+//! steps it took to reach 1, 2 and 3 tasks ([`steps_to_reach`]); per group (e.g. the seeds of
+//! one method) the mean and sample standard deviation of each over its runs, as a markdown
+//! table.
 
 use crate::EvalPoint;
 use std::fmt;
@@ -21,6 +23,25 @@ pub fn mean_last(run: &[EvalPoint], k: usize) -> Option<f64> {
     let tail = &run[run.len().saturating_sub(k)..];
     (!tail.is_empty()).then(|| tail.iter().map(|p| p.ret).sum::<f64>() / tail.len() as f64)
 }
+
+/// The area under the run's curve (trapezoids between evaluations) divided by its span of
+/// env steps: the mean return over the run, in tasks, so that 1.0 is "one task all the
+/// way". Comparable between runs over the same span only. `None` for fewer than two
+/// evaluations. `run` is sorted by env step.
+pub fn area_under_curve(run: &[EvalPoint]) -> Option<f64> {
+    let (first, last) = (run.first()?, run.last()?);
+    let span = last.env_step.checked_sub(first.env_step).filter(|&d| d > 0)? as f64;
+    let area: f64 = run.windows(2).map(|w| (w[1].env_step - w[0].env_step) as f64 * (w[0].ret + w[1].ret) / 2.0).sum();
+    Some(area / span)
+}
+
+/// The env step of the run's first evaluation with a return of at least `tasks`, if any.
+pub fn steps_to_reach(run: &[EvalPoint], tasks: f64) -> Option<u64> {
+    run.iter().find(|p| p.ret >= tasks).map(|p| p.env_step)
+}
+
+/// The task counts [`GroupSummary::reach`] reports the env steps to.
+pub const REACH_TASKS: [f64; 3] = [1.0, 2.0, 3.0];
 
 /// The mean of some values and their sample standard deviation (divisor n − 1), which is
 /// `None` for a single value.
@@ -63,6 +84,11 @@ pub struct GroupSummary {
     pub final_return: MeanStd,
     /// Over the runs' [`mean_last`] with `k` = [`LAST_K`].
     pub mean_last: MeanStd,
+    /// Over the runs' [`area_under_curve`] (runs with two evaluations or more).
+    pub auc: Option<MeanStd>,
+    /// Per [`REACH_TASKS`] entry: the mean env steps over the runs that reached it (with
+    /// their count), `None` when none did.
+    pub reach: [Option<MeanStd>; 3],
     /// The smallest and the largest last env step over the runs (equal when the runs are
     /// equally far).
     pub last_env_step: (u64, u64),
@@ -75,6 +101,11 @@ impl GroupSummary {
         let runs: Vec<&Vec<EvalPoint>> = runs.iter().filter(|r| !r.is_empty()).collect();
         let finals: Vec<f64> = runs.iter().filter_map(|r| final_return(r)).collect();
         let lasts: Vec<f64> = runs.iter().filter_map(|r| mean_last(r, LAST_K)).collect();
+        let aucs: Vec<f64> = runs.iter().filter_map(|r| area_under_curve(r)).collect();
+        let reach = REACH_TASKS.map(|k| {
+            let steps: Vec<f64> = runs.iter().filter_map(|r| steps_to_reach(r, k)).map(|s| s as f64).collect();
+            MeanStd::of(&steps)
+        });
         let steps = runs.iter().filter_map(|r| r.iter().map(|p| p.env_step).max());
         let last_env_step = steps
             .fold(None, |acc: Option<(u64, u64)>, s| Some(acc.map_or((s, s), |(lo, hi)| (lo.min(s), hi.max(s)))))?;
@@ -83,24 +114,44 @@ impl GroupSummary {
             runs: runs.len(),
             final_return: MeanStd::of(&finals)?,
             mean_last: MeanStd::of(&lasts)?,
+            auc: MeanStd::of(&aucs),
+            reach,
             last_env_step,
         })
     }
 }
 
 /// The markdown table of `groups`, one row each in the given order, ending with a newline.
+/// A steps-to-reach cell is the mean over the runs that reached it, with `(n/m)` when only
+/// n of the m runs did, and `–` when none did.
 pub fn markdown_table(groups: &[GroupSummary]) -> String {
     let mut s = format!(
-        "| group | runs | final return (mean ± std) | mean of last {LAST_K} evals (mean ± std) | last env step |\n\
-         |---|---:|---:|---:|---:|\n"
+        "| group | runs | final return (mean ± std) | mean of last {LAST_K} evals (mean ± std) | area under the curve (mean return) | env steps to 1 / 2 / 3 tasks | last env step |\n\
+         |---|---:|---:|---:|---:|---:|---:|\n"
     );
     for g in groups {
         let steps = match g.last_env_step {
             (lo, hi) if lo == hi => lo.to_string(),
             (lo, hi) => format!("{lo}–{hi}"),
         };
+        let auc = g.auc.map_or("–".to_string(), |a| a.to_string());
+        let reach: Vec<String> = g
+            .reach
+            .iter()
+            .map(|r| match r {
+                None => "–".to_string(),
+                Some(m) if m.n == g.runs => format!("{:.0}", m.mean),
+                Some(m) => format!("{:.0} ({}/{})", m.mean, m.n, g.runs),
+            })
+            .collect();
         let label = g.label.replace('|', "\\|");
-        s.push_str(&format!("| {label} | {} | {} | {} | {steps} |\n", g.runs, g.final_return, g.mean_last));
+        s.push_str(&format!(
+            "| {label} | {} | {} | {} | {auc} | {} | {steps} |\n",
+            g.runs,
+            g.final_return,
+            g.mean_last,
+            reach.join(" / ")
+        ));
     }
     s
 }
@@ -142,8 +193,21 @@ mod tests {
         assert!(close(g.final_return.mean, 2.6667) && close(g.final_return.std.unwrap(), 1.5275), "{g:?}");
         assert!(close(g.mean_last.mean, 1.8889) && close(g.mean_last.std.unwrap(), 0.8389), "{g:?}");
         assert_eq!(g.last_env_step, (2000, 4000));
+        // AUC (trapezoids / span): run 1 (0.5 + 1.5 + 2.5) · 1000 / 3000 = 1.5; run 2
+        // (1 + 2 + 3) / 3 = 2; run 3 1. Mean 1.5, std 0.5.
+        let auc = g.auc.unwrap();
+        assert!(close(auc.mean, 1.5) && close(auc.std.unwrap(), 0.5), "{auc:?}");
+        // Reach 1 task: 2000, 2000, 1000 (mean 1666.7); 2 tasks: 3000, 2000 (2 of 3); 3: 4000, 4000 (2 of 3).
+        let reach: Vec<(f64, usize)> = g.reach.iter().map(|r| r.map_or((0.0, 0), |m| (m.mean, m.n))).collect();
+        assert!(close(reach[0].0, 5000.0 / 3.0) && reach[0].1 == 3, "{reach:?}");
+        assert_eq!((reach[1], reach[2]), ((2500.0, 2), (4000.0, 2)));
         let table = markdown_table(&[g]);
-        assert!(table.contains("| sac | 3 | 2.67 ± 1.53 | 1.89 ± 0.84 | 2000–4000 |"), "{table}");
+        assert!(
+            table.contains(
+                "| sac | 3 | 2.67 ± 1.53 | 1.89 ± 0.84 | 1.50 ± 0.50 | 1667 / 2500 (2/3) / 4000 (2/3) | 2000–4000 |"
+            ),
+            "{table}"
+        );
     }
 
     #[test]
@@ -155,9 +219,11 @@ mod tests {
         let lines: Vec<&str> = table.lines().collect();
         assert_eq!(
             lines[0],
-            "| group | runs | final return (mean ± std) | mean of last 3 evals (mean ± std) | last env step |"
+            "| group | runs | final return (mean ± std) | mean of last 3 evals (mean ± std) | area under the curve (mean return) | env steps to 1 / 2 / 3 tasks | last env step |"
         );
-        assert_eq!(lines[2], "| solo\\|x | 1 | 3.00 ± – | 2.00 ± – | 4000 |");
+        assert_eq!(lines[2], "| solo\\|x | 1 | 3.00 ± – | 2.00 ± – | 1.50 ± – | 2000 / 3000 / 4000 | 4000 |");
+        assert_eq!(area_under_curve(&run(&[2.0])), None, "one evaluation has no area");
+        assert_eq!(steps_to_reach(&run(&[0.0, 0.5]), 1.0), None);
         assert_eq!(GroupSummary::of("empty", &[Vec::new()]), None);
     }
 }

@@ -61,10 +61,19 @@ fn three_runs_in_two_groups_make_a_png_and_a_table() {
         let m = (v[0] + v[1]) / 2.0;
         (m, ((v[0] - m).powi(2) + (v[1] - m).powi(2)).sqrt()) // divisor n − 1 = 1
     };
-    let ((fm, fs), (lm, ls)) = (mean_std(finals), mean_std(lasts));
-    let supe = format!("| SUPE | 2 | {fm:.2} ± {fs:.2} | {lm:.2} ± {ls:.2} | 40000 |");
+    // Evaluations are equally spaced: the area over the span is the trapezoid rule's mean.
+    let auc = |v: &[f64]| (v.iter().sum::<f64>() - (v[0] + v[v.len() - 1]) / 2.0) / (v.len() - 1) as f64;
+    let ((fm, fs), (lm, ls), (am, s_)) = (mean_std(finals), mean_std(lasts), mean_std([auc(&SEED0), auc(&SEED1)]));
+    // Both seeds reach 1 task at their 4th evaluation and 2 at their 6th; only seed 1 reaches 3 (8th).
+    let supe = format!(
+        "| SUPE | 2 | {fm:.2} ± {fs:.2} | {lm:.2} ± {ls:.2} | {am:.2} ± {s_:.2} | 20000 / 30000 / 40000 (1/2) | 40000 |"
+    );
     let base_last = BASELINE[3..].iter().sum::<f64>() / 3.0;
-    let base = format!("| baseline | 1 | {:.2} ± – | {base_last:.2} ± – | 30000 |", BASELINE[5]);
+    let base = format!(
+        "| baseline | 1 | {:.2} ± – | {base_last:.2} ± – | {:.2} ± – | – / – / – | 30000 |",
+        BASELINE[5],
+        auc(&BASELINE)
+    );
     assert!(table.contains(&supe) && table.contains(&base), "{table}\nexpected:\n{supe}\n{base}");
     // The same numbers through the per-run functions, from the file itself.
     let rows = read_eval_csv(&specs[0].dir.join("eval.csv")).unwrap();
