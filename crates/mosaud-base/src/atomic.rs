@@ -1,18 +1,25 @@
 //! File writes that never leave a half-written file behind.
 //!
-//! Everything is written to `<name>.partial` in the destination folder, flushed to disk, then
-//! renamed over the destination (atomic on POSIX file systems). An interrupted write leaves at
-//! most a `.partial` file, which no reader opens.
+//! Everything is written to `<name>.partial.<pid>.<n>` in the destination folder, flushed to
+//! disk, then renamed over the destination (atomic on POSIX file systems). The temporary name
+//! is unique per process and write, so two writers of one path (e.g. two runs that share a
+//! pretraining and both cache its skill labels) never write into the same temporary file:
+//! the last rename wins with a whole file. An interrupted write leaves at most a `.partial.*`
+//! file, which no reader opens.
 
 use crate::error::CheckpointError;
 use std::fs::{self, File};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
-/// The temporary name a write goes to before its rename: `<name>.partial`.
+/// A fresh temporary name for a write of `path` before its rename:
+/// `<name>.partial.<pid>.<n>`, `n` counting this process's writes.
 pub fn partial_path(path: &Path) -> PathBuf {
+    static WRITES: AtomicU64 = AtomicU64::new(0);
+    let n = WRITES.fetch_add(1, Ordering::Relaxed);
     let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(".partial");
+    name.push(format!(".partial.{}.{n}", std::process::id()));
     path.with_file_name(name)
 }
 
@@ -96,6 +103,13 @@ pub fn remove_superseded(dir: &Path, prefix: &str, suffix: &str, keep: &str) {
 mod tests {
     use super::*;
 
+    fn names(dir: &Path) -> Vec<String> {
+        let mut n: Vec<String> =
+            fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+        n.sort();
+        n
+    }
+
     #[test]
     fn atomic_write_replaces_and_leaves_no_partial() {
         let dir = tempfile::tempdir().unwrap();
@@ -103,7 +117,29 @@ mod tests {
         atomic_write(&p, b"one").unwrap();
         atomic_write(&p, b"two").unwrap();
         assert_eq!(fs::read(&p).unwrap(), b"two");
-        assert!(!partial_path(&p).exists());
+        assert_eq!(names(&dir.path().join("sub")), ["a.json"]);
+        assert_ne!(partial_path(&p), partial_path(&p), "each write gets its own temporary name");
+    }
+
+    #[test]
+    fn concurrent_writers_of_one_path_leave_one_whole_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("labels.bin");
+        // Large enough that interleaved writes into one shared temporary file would mix.
+        let contents: Vec<Vec<u8>> = (0..4u8).map(|k| vec![k; 1 << 20]).collect();
+        std::thread::scope(|s| {
+            for c in &contents {
+                let p = &p;
+                s.spawn(move || {
+                    for _ in 0..5 {
+                        atomic_write(p, c).unwrap();
+                    }
+                });
+            }
+        });
+        let got = fs::read(&p).unwrap();
+        assert!(contents.contains(&got), "the file mixes the writers' contents");
+        assert_eq!(names(dir.path()), ["labels.bin"]);
     }
 
     #[test]
@@ -117,7 +153,7 @@ mod tests {
         });
         assert!(r.unwrap_err().to_string().contains("a.bin"));
         assert_eq!(fs::read(&p).unwrap(), b"good");
-        assert!(!partial_path(&p).exists());
+        assert_eq!(names(dir.path()), ["a.bin"]);
     }
 
     #[test]

@@ -57,7 +57,8 @@ mod tests {
         let p = dir.path().join("w.safetensors");
         let t = Tensor::arange(6, (Kind::Float, Device::Cpu)).view([2, 3]);
         save_tensors(&p, &[("layer.weight".into(), t.shallow_clone())]).unwrap();
-        assert!(!mosaud_base::atomic::partial_path(&p).exists());
+        let names: Vec<_> = fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names, ["w.safetensors"], "a temporary file was left behind");
         let mut loaded = load_tensors(&p).unwrap();
         let back = take_tensor(&p, &mut loaded, "layer.weight").unwrap();
         assert!(back.equal(&t));
