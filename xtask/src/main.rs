@@ -1,6 +1,7 @@
 //! `cargo xtask <task>`: project chores that must run before (or around) the main build.
 
 mod doctor;
+mod figure1;
 mod paths;
 mod setup;
 
@@ -23,6 +24,10 @@ enum Task {
     /// Check the installation and print versions, paths, thread counts and CUDA status;
     /// exits non-zero with the fix when something is missing or mismatched.
     Doctor(doctor::DoctorArgs),
+    /// Reproduce the paper's Figure 1 grid (dataset × method × seed) on this machine: data,
+    /// pretraining, dynamics and online runs as one resumable command with a manifest
+    /// (`--dry-run` prints the plan and each step's status).
+    ReproduceFigure1(figure1::Figure1Args),
 }
 
 fn main() {
@@ -30,6 +35,7 @@ fn main() {
     let result = match cli.task {
         Task::Setup(args) => setup::run(&args),
         Task::Doctor(args) => doctor::run(&args),
+        Task::ReproduceFigure1(args) => figure1::run(&args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -1,0 +1,27 @@
+//! # mosaud-grid
+//!
+//! The experiment grid behind `cargo xtask reproduce-figure1`: a [`GridSpec`] (preset,
+//! datasets, methods, seeds) is expanded into a [`Plan`] of steps with dependencies, each the
+//! exact `mosaud` command it runs (data generation, skill pretraining, skill labels, dynamics
+//! pretraining, online runs). [`status`] reads from the run folders how far each step got,
+//! [`manifest`] records every step's state in `<out>/manifest.json`, and [`local`] runs the
+//! plan on this machine with a bounded number of concurrent jobs, skipping what is done and
+//! resuming what was interrupted.
+//!
+//! Tensor-free: it starts the `mosaud` binary and reads JSON files, and links neither
+//! libtorch nor MuJoCo.
+
+mod child;
+pub mod grid;
+pub mod local;
+pub mod manifest;
+mod overlay;
+pub mod plan;
+pub mod progress;
+pub mod status;
+
+pub use grid::{Dataset, GridSpec, Method, Preset, UnknownName};
+pub use local::{LocalError, LocalOptions, Summary, check_thread_budget, run_local};
+pub use manifest::{Manifest, State, StepRecord};
+pub use plan::{DoneWhen, Plan, PlanError, Step, StepKind, expand};
+pub use status::{Status, StatusError, status};

@@ -1,0 +1,317 @@
+//! A [`GridSpec`] expanded into [`Step`]s: the `mosaud` command each one runs, the steps it
+//! waits for, the files it needs written first and the files that say it is done.
+//!
+//! Per dataset one `data` step (the generated dataset, shared by everything); per dataset and
+//! pretraining seed a `pretrain` step (the skills), a `labels` step (the skill labels of every
+//! chunk, cached beside the skill checkpoint: computed once here, so that the runs sharing the
+//! checkpoint never write the cache at the same time) and, when some method plans, a
+//! `dynamics` step (the offline skill dynamics model); per dataset, method and seed an
+//! `online` step. A plan is plain data, so that a local scheduler and a cluster script
+//! generator can run the same steps.
+
+use crate::grid::{Dataset, GridSpec, Method};
+use crate::overlay::overlay_config;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The stage a step belongs to; every step of a stage depends only on earlier stages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StepKind {
+    /// `mosaud data generate`.
+    Data,
+    /// `mosaud pretrain`: the skill model.
+    Pretrain,
+    /// `mosaud skills label`: the labels cache of the skill checkpoint.
+    Labels,
+    /// `mosaud dynamics pretrain`: the offline dynamics model.
+    Dynamics,
+    /// `mosaud train`: one online run.
+    Online,
+}
+
+impl StepKind {
+    /// Every kind, in stage order.
+    pub const ALL: [StepKind; 5] =
+        [StepKind::Data, StepKind::Pretrain, StepKind::Labels, StepKind::Dynamics, StepKind::Online];
+
+    /// The kind's name, as in step ids.
+    pub fn name(self) -> &'static str {
+        match self {
+            StepKind::Data => "data",
+            StepKind::Pretrain => "pretrain",
+            StepKind::Labels => "labels",
+            StepKind::Dynamics => "dynamics",
+            StepKind::Online => "online",
+        }
+    }
+}
+
+/// The files that say whether a step is done (read by [`crate::status`]).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "check", rename_all = "snake_case")]
+pub enum DoneWhen {
+    /// The file exists (a generated dataset).
+    FileExists { path: PathBuf },
+    /// The skill checkpoint `<dir>/checkpoint.json` has at least `steps` steps.
+    SkillSteps { dir: PathBuf, steps: u64 },
+    /// The label cache `<checkpoint dir>/labels/labels-*.safetensors` is there and no older
+    /// than the skill checkpoint.
+    Labels { checkpoint_dir: PathBuf },
+    /// `<dir>/dynamics.json` exists and names the weights of the skill checkpoint in
+    /// `skills_dir`.
+    Dynamics { dir: PathBuf, skills_dir: PathBuf },
+    /// The online run's `<run_dir>/checkpoint/checkpoint.json` has `env_step > max_env_steps`.
+    OnlineRun { run_dir: PathBuf, max_env_steps: u64 },
+}
+
+/// A file a step needs written before it runs (a generated config).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InputFile {
+    pub path: PathBuf,
+    pub contents: String,
+}
+
+/// One command of the grid.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Step {
+    /// Unique, and usable as a file name: `online-kitchen-mixed-mosaud-seed2`.
+    pub id: String,
+    pub kind: StepKind,
+    pub dataset: Dataset,
+    /// The method (online steps only).
+    pub method: Option<String>,
+    /// The online seed (online steps) or the pretraining seed (pretrain, labels, dynamics).
+    pub seed: Option<u64>,
+    /// The `mosaud` arguments, without the program name.
+    pub argv: Vec<String>,
+    /// Environment variables set for the command (thread counts).
+    pub env: Vec<(String, String)>,
+    /// Files written before the command runs.
+    pub inputs: Vec<InputFile>,
+    /// Ids of the steps that must be done first.
+    pub deps: Vec<String>,
+    /// The run config the command reads (for its fingerprint).
+    pub config: Option<PathBuf>,
+    /// Threads the command uses (for a cluster's resource request).
+    pub threads: usize,
+    pub done_when: DoneWhen,
+}
+
+/// Every step of a grid, each after the steps it depends on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    pub spec: GridSpec,
+    pub steps: Vec<Step>,
+}
+
+/// A spec that cannot be planned.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PlanError {
+    #[error("{0} is empty: name at least one")]
+    Empty(&'static str),
+    #[error("{flag} names `{value}` twice")]
+    Duplicate { flag: &'static str, value: String },
+    #[error("--threads must be at least 1")]
+    NoThreads,
+}
+
+impl Plan {
+    /// The step with this id.
+    pub fn step(&self, id: &str) -> Option<&Step> {
+        self.steps.iter().find(|s| s.id == id)
+    }
+
+    /// How many steps are of `kind`.
+    pub fn count(&self, kind: StepKind) -> usize {
+        self.steps.iter().filter(|s| s.kind == kind).count()
+    }
+}
+
+/// The folder of a dataset's pretraining with `seed`: `<out>/<dataset>/pretrain-seed<S>`.
+pub fn pretrain_dir(spec: &GridSpec, dataset: Dataset, seed: u64) -> PathBuf {
+    spec.out.join(dataset.name()).join(format!("pretrain-seed{seed}"))
+}
+
+/// The folder of an online run: `<out>/<dataset>/<method>-seed<S>`.
+pub fn run_dir(spec: &GridSpec, dataset: Dataset, method: &str, seed: u64) -> PathBuf {
+    spec.out.join(dataset.name()).join(format!("{method}-seed{seed}"))
+}
+
+/// The generated dataset file: `<out>/data/<dataset>.hdf5`.
+pub fn data_file(spec: &GridSpec, dataset: Dataset) -> PathBuf {
+    spec.out.join("data").join(format!("{}.hdf5", dataset.name()))
+}
+
+/// Expands `spec` into its steps.
+pub fn expand(spec: &GridSpec) -> Result<Plan, PlanError> {
+    check(spec)?;
+    let p = spec.preset;
+    let t = spec.threads_per_job.to_string();
+    let any_planning = spec.methods.iter().any(Method::plans);
+    let mut steps: Vec<Step> = Vec::new();
+    let mut push = |step: Step| {
+        let id = step.id.clone();
+        steps.push(step);
+        id
+    };
+    for &d in &spec.datasets {
+        let config = spec.config_dir.join(format!("{}.toml", d.name()));
+        let data = data_file(spec, d);
+        let mut s = new_step(spec, StepKind::Data, d, None, None, DoneWhen::FileExists { path: data.clone() });
+        s.argv = args(&["data", "generate", "--dataset", d.name(), "--out"]);
+        s.argv.push(path_arg(&data));
+        if let Some(n) = p.data_episodes() {
+            s.argv.extend(["--episodes".to_string(), n.to_string()]);
+        }
+        let data_id = push(s);
+        let mut pretrainings = Vec::new();
+        for ps in spec.pretrain_seeds() {
+            let dir = pretrain_dir(spec, d, ps);
+            let skills = dir.join("checkpoint");
+            let overlay = spec.out.join("configs").join(format!("{}-pretrain-seed{ps}.toml", d.name()));
+            let done = DoneWhen::SkillSteps { dir: skills.clone(), steps: p.pretrain_steps() };
+            let mut s = new_step(spec, StepKind::Pretrain, d, None, Some(ps), done);
+            s.argv = vec!["pretrain".into(), "--config".into(), path_arg(&overlay)];
+            s.argv.extend(["--preset".into(), p.pretrain_name().into(), "--dataset".into(), path_arg(&data)]);
+            s.argv.extend(["--out-dir".into(), path_arg(&dir)]);
+            s.deps = vec![data_id.clone()];
+            s.inputs = vec![InputFile {
+                contents: overlay_config(&overlay, &config, ps, spec.threads_per_job),
+                path: overlay.clone(),
+            }];
+            s.config = Some(overlay);
+            let pre_id = push(s);
+
+            let mut s = new_step(
+                spec,
+                StepKind::Labels,
+                d,
+                None,
+                Some(ps),
+                DoneWhen::Labels { checkpoint_dir: skills.clone() },
+            );
+            s.argv = vec!["skills".into(), "label".into(), "--checkpoint".into(), path_arg(&skills)];
+            s.argv.extend(["--dataset".into(), path_arg(&data)]);
+            s.deps = vec![pre_id];
+            let labels_id = push(s);
+            // The keys every command reading this pretraining is given, so that each resolves
+            // the config its checkpoints were written with.
+            let shared = vec![
+                format!("pretrain.dataset={}", data.display()),
+                format!("pretrain.out_dir={}", dir.display()),
+                format!("pretrain.seed={ps}"),
+                format!("pretrain.threads={t}"),
+                format!("dynamics.pretrain.seed={ps}"),
+            ];
+            let dynamics_id = any_planning.then(|| {
+                let done = DoneWhen::Dynamics { dir: dir.join("dynamics"), skills_dir: skills.clone() };
+                let mut s = new_step(spec, StepKind::Dynamics, d, None, Some(ps), done);
+                s.argv = vec!["dynamics".into(), "pretrain".into(), "--config".into(), path_arg(&config)];
+                s.argv.extend(["--preset".into(), p.name().into()]);
+                push_sets(&mut s.argv, shared.iter().cloned().chain([format!("online.threads={t}")]));
+                s.deps = vec![labels_id.clone()];
+                s.config = Some(config.clone());
+                push(s)
+            });
+            pretrainings.push((ps, labels_id, dynamics_id, shared));
+        }
+        for m in &spec.methods {
+            for &seed in &spec.seeds {
+                let ps = spec.pretrain_seed(seed);
+                let (_, labels_id, dynamics_id, shared) =
+                    pretrainings.iter().find(|x| x.0 == ps).expect("planned above");
+                let run = run_dir(spec, d, &m.name, seed);
+                let done = DoneWhen::OnlineRun { run_dir: run.clone(), max_env_steps: p.max_env_steps() };
+                let mut s = new_step(spec, StepKind::Online, d, Some(&m.name), Some(seed), done);
+                s.argv = vec!["train".into(), "--config".into(), path_arg(&config)];
+                s.argv.extend(["--preset".into(), p.name().into()]);
+                let own = [
+                    format!("online.out_dir={}", run.display()),
+                    format!("online.seed={seed}"),
+                    format!("online.threads={t}"),
+                    format!("online.eval_threads={t}"),
+                ];
+                push_sets(&mut s.argv, shared.iter().cloned().chain(own).chain(m.sets.iter().cloned()));
+                s.deps = vec![labels_id.clone()];
+                if m.plans() {
+                    s.deps.push(dynamics_id.clone().expect("planned when a method plans"));
+                }
+                s.config = Some(config.clone());
+                push(s);
+            }
+        }
+    }
+    Ok(Plan { spec: spec.clone(), steps })
+}
+
+/// A step with its id, thread settings and done check; the caller fills in the command.
+fn new_step(
+    spec: &GridSpec,
+    kind: StepKind,
+    dataset: Dataset,
+    method: Option<&str>,
+    seed: Option<u64>,
+    done_when: DoneWhen,
+) -> Step {
+    let id = match (method, seed) {
+        (Some(m), Some(s)) => format!("{}-{dataset}-{m}-seed{s}", kind.name()),
+        (None, Some(s)) => format!("{}-{dataset}-seed{s}", kind.name()),
+        _ => format!("{}-{dataset}", kind.name()),
+    };
+    let t = spec.threads_per_job.to_string();
+    Step {
+        id,
+        kind,
+        dataset,
+        method: method.map(String::from),
+        seed,
+        argv: Vec::new(),
+        env: vec![("OMP_NUM_THREADS".into(), t.clone()), ("RAYON_NUM_THREADS".into(), t)],
+        inputs: Vec::new(),
+        deps: Vec::new(),
+        config: None,
+        threads: spec.threads_per_job,
+        done_when,
+    }
+}
+
+fn check(spec: &GridSpec) -> Result<(), PlanError> {
+    if spec.datasets.is_empty() {
+        return Err(PlanError::Empty("--datasets"));
+    }
+    if spec.methods.is_empty() {
+        return Err(PlanError::Empty("--methods"));
+    }
+    if spec.seeds.is_empty() {
+        return Err(PlanError::Empty("--seeds"));
+    }
+    if spec.threads_per_job == 0 {
+        return Err(PlanError::NoThreads);
+    }
+    let dup = |flag, names: Vec<String>| {
+        let mut seen = std::collections::BTreeSet::new();
+        names
+            .into_iter()
+            .find(|n| !seen.insert(n.clone()))
+            .map_or(Ok(()), |value| Err(PlanError::Duplicate { flag, value }))
+    };
+    dup("--datasets", spec.datasets.iter().map(|d| d.name().to_string()).collect())?;
+    dup("--methods", spec.methods.iter().map(|m| m.name.clone()).collect())?;
+    dup("--seeds", spec.seeds.iter().map(u64::to_string).collect())
+}
+
+fn args(a: &[&str]) -> Vec<String> {
+    a.iter().map(|s| s.to_string()).collect()
+}
+
+fn path_arg(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn push_sets(argv: &mut Vec<String>, sets: impl IntoIterator<Item = String>) {
+    for s in sets {
+        argv.push("--set".into());
+        argv.push(s);
+    }
+}

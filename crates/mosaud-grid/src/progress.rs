@@ -1,0 +1,112 @@
+//! The scheduler's progress line on stderr (indicatif): steps done / running / left, the
+//! online runs' env steps with each running run's position, and an ETA of the online runs
+//! from the env-step rate of this invocation so far.
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::time::{Duration, Instant};
+
+/// Counts and positions shown on one redraw.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Snapshot {
+    pub done: usize,
+    pub running: usize,
+    pub failed: usize,
+    pub left: usize,
+    /// Env steps of all online runs so far (a finished run counts its total).
+    pub env_steps: u64,
+    /// Env steps of all online runs when finished.
+    pub env_steps_total: u64,
+    /// `(step id, at, total)` of the running steps whose files show a position.
+    pub positions: Vec<(String, u64, u64)>,
+}
+
+/// The ETA of the remaining env steps at the rate since `start` (env steps `from` then);
+/// `None` until some progress has been made.
+pub fn eta(from: u64, now: u64, total: u64, elapsed: Duration) -> Option<Duration> {
+    let gained = now.saturating_sub(from);
+    if gained == 0 || elapsed.is_zero() {
+        return None;
+    }
+    let rate = gained as f64 / elapsed.as_secs_f64();
+    Some(Duration::from_secs_f64(total.saturating_sub(now) as f64 / rate))
+}
+
+/// `1h05m`, `12m30s`, `45s`.
+pub fn format_duration(d: Duration) -> String {
+    let s = d.as_secs();
+    match (s / 3600, (s / 60) % 60, s % 60) {
+        (0, 0, s) => format!("{s}s"),
+        (0, m, s) => format!("{m}m{s:02}s"),
+        (h, m, _) => format!("{h}h{m:02}m"),
+    }
+}
+
+/// The progress line.
+pub struct ProgressLine {
+    bar: ProgressBar,
+    start: Instant,
+    /// Env steps when this invocation started (set at the first snapshot).
+    first_env_steps: Option<u64>,
+}
+
+impl ProgressLine {
+    /// A bar over `steps` steps, drawn to stderr when `visible` (and stderr is a terminal).
+    pub fn new(steps: usize, visible: bool) -> Self {
+        let target = if visible { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() };
+        let bar = ProgressBar::with_draw_target(Some(steps as u64), target);
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:24} {pos}/{len} steps done, {msg}")
+                .expect("static template"),
+        );
+        bar.enable_steady_tick(Duration::from_millis(500));
+        Self { bar, start: Instant::now(), first_env_steps: None }
+    }
+
+    /// Redraws with `s`.
+    pub fn update(&mut self, s: &Snapshot) {
+        let from = *self.first_env_steps.get_or_insert(s.env_steps);
+        self.bar.set_position(s.done as u64);
+        self.bar.set_message(self.message(s, from));
+    }
+
+    fn message(&self, s: &Snapshot, from: u64) -> String {
+        let mut m = format!("{} running, {} left", s.running, s.left);
+        if s.failed > 0 {
+            m.push_str(&format!(", {} failed", s.failed));
+        }
+        if s.env_steps_total > 0 {
+            m.push_str(&format!(" | online {}/{} env steps", s.env_steps, s.env_steps_total));
+            let eta = eta(from, s.env_steps, s.env_steps_total, self.start.elapsed());
+            m.push_str(&format!(", ETA {}", eta.map_or("–".into(), format_duration)));
+        }
+        for (id, at, total) in &s.positions {
+            m.push_str(&format!(" | {id} {at}/{total}"));
+        }
+        m
+    }
+
+    /// Prints a line above the bar (also when the bar is hidden).
+    pub fn println(&self, line: &str) {
+        self.bar.suspend(|| eprintln!("{line}"));
+    }
+
+    /// Leaves the last state on screen.
+    pub fn finish(&self) {
+        self.bar.abandon();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eta_follows_the_rate_so_far() {
+        assert_eq!(eta(100, 100, 1000, Duration::from_secs(5)), None);
+        let e = eta(0, 250, 1000, Duration::from_secs(10)).unwrap();
+        assert!((e.as_secs_f64() - 30.0).abs() < 1e-9, "{e:?}");
+        assert_eq!(format_duration(Duration::from_secs(3725)), "1h02m");
+        assert_eq!(format_duration(Duration::from_secs(750)), "12m30s");
+        assert_eq!(format_duration(Duration::from_secs(7)), "7s");
+    }
+}

@@ -1,0 +1,207 @@
+//! `cargo xtask reproduce-figure1`: the paper's Figure 1 grid (dataset × method × seed) as
+//! one resumable command, run on this machine. The grid, its status and the scheduler are
+//! `mosaud-grid`'s; this file parses the flags, finds or builds `mosaud` and prints.
+
+use crate::paths;
+use anyhow::{Context, Result, bail};
+use mosaud_grid::local::check_thread_budget;
+use mosaud_grid::manifest::{MANIFEST_FILE, Manifest, State};
+use mosaud_grid::{GridSpec, LocalOptions, Plan, Preset, StepKind, expand, run_local, status};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Plans the Figure 1 grid (data generation, skill pretraining, skill labels, dynamics
+/// pretraining, online runs) and runs it here, J steps at a time.
+///
+/// Every step is a `mosaud` command; steps whose output files say they are done are skipped,
+/// interrupted ones resume from their checkpoints, a failed step blocks only what depends on
+/// it. Output: `<out>/data/`, `<out>/<dataset>/pretrain-seed<S>/`,
+/// `<out>/<dataset>/<method>-seed<S>/` (eval.csv, metrics.csv, checkpoint/), `<out>/logs/<step>.log`
+/// and `<out>/manifest.json` (every step's command, state, fingerprint). Ctrl-C stops at the
+/// runs' next checkpoints; run the same command again to continue. docs/reproduce.md has the
+/// details.
+#[derive(clap::Args)]
+pub struct Figure1Args {
+    /// Run size of every step: smoke (seconds per run, tiny data), cpu (about 45 minutes per
+    /// online run on 2 cores) or paper (300,000 env steps, 1,000,000 pretraining steps).
+    #[arg(long, default_value = "cpu", value_parser = Preset::parse)]
+    preset: Preset,
+    /// Seeds per dataset and method: seeds 1 to N (`online.seed`, and the pretraining seed
+    /// unless --share-pretraining).
+    #[arg(long, default_value_t = 3)]
+    seeds: u64,
+    /// Comma-separated datasets.
+    #[arg(long, default_value = "kitchen-complete,kitchen-partial,kitchen-mixed")]
+    datasets: String,
+    /// Comma-separated methods: supe (no planner), mosaud (CEM, the reference profile),
+    /// mosaud-tdmpc (CEM, TD-MPC's profile), mosaud-mppi (MPPI).
+    #[arg(long, default_value = "supe,mosaud")]
+    methods: String,
+    /// Steps run at once (default: the cores divided by --threads). --jobs × --threads may
+    /// not exceed the cores.
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Threads per step (torch intra-op, evaluation episodes, data generation).
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// One pretraining (skills, labels, dynamics) per dataset, with seed 1, shared by the
+    /// runs of every seed; default: one per dataset and seed.
+    #[arg(long)]
+    share_pretraining: bool,
+    /// Output folder (relative paths: from the current directory).
+    #[arg(long, default_value = "results/figure1")]
+    out: PathBuf,
+    /// Print the plan with each step's status and command; run nothing.
+    #[arg(long)]
+    dry_run: bool,
+    /// The `mosaud` binary (default: `cargo build --release --bin mosaud`, then
+    /// target/release/mosaud).
+    #[arg(long)]
+    mosaud: Option<PathBuf>,
+}
+
+pub fn run(args: &Figure1Args) -> Result<()> {
+    let root = paths::root();
+    let cwd = std::env::current_dir().context("reading the current directory")?;
+    let out = cwd.join(&args.out);
+    // Relative to the repository root when inside it (the commands run there): shorter commands.
+    let out = out.strip_prefix(&root).map(Path::to_path_buf).unwrap_or(out);
+    if args.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let jobs = args.jobs.unwrap_or((cores / args.threads.max(1)).max(1));
+    let mut spec = GridSpec::new(out);
+    spec.preset = args.preset;
+    spec.datasets = GridSpec::parse_datasets(&args.datasets)?;
+    spec.methods = GridSpec::parse_methods(&args.methods)?;
+    spec.seeds = (1..=args.seeds).collect();
+    spec.share_pretraining = args.share_pretraining;
+    spec.threads_per_job = args.threads;
+    let plan = expand(&spec)?;
+    if args.dry_run {
+        return print_plan(&plan, &root, jobs, cores);
+    }
+    check_thread_budget(jobs, args.threads, cores)?;
+    let mosaud = match &args.mosaud {
+        Some(p) => cwd.join(p),
+        None => build_mosaud(&root)?,
+    };
+    if !mosaud.is_file() {
+        bail!("--mosaud {}: no such file", mosaud.display());
+    }
+    eprintln!(
+        "{} steps, {jobs} at a time × {} thread(s); manifest: {}",
+        plan.steps.len(),
+        args.threads,
+        spec.out.join(MANIFEST_FILE).display()
+    );
+    let mut opts = LocalOptions::new(mosaud, jobs);
+    opts.workdir = root;
+    let s = run_local(&plan, &opts)?;
+    println!(
+        "{} done before, {} done now, {} failed, {} blocked, {} left",
+        s.skipped.len(),
+        s.completed.len(),
+        s.failed.len(),
+        s.blocked.len(),
+        s.left.len()
+    );
+    for id in &s.failed {
+        println!("  failed: {id} (log: {})", mosaud_grid::manifest::log_path(&spec.out, id).display());
+    }
+    if s.interrupted {
+        println!("stopped: run the same command again to continue");
+        std::process::exit(130);
+    }
+    if !s.failed.is_empty() {
+        bail!("{} step(s) failed; fix the cause (see their logs) and run the same command again", s.failed.len());
+    }
+    println!("the runs are in {}", spec.out.display());
+    Ok(())
+}
+
+fn build_mosaud(root: &Path) -> Result<PathBuf> {
+    eprintln!("building mosaud: cargo build --release --bin mosaud");
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let ok = Command::new(cargo)
+        .args(["build", "--release", "--bin", "mosaud"])
+        .current_dir(root)
+        .status()
+        .context("running cargo build")?
+        .success();
+    if !ok {
+        bail!("`cargo build --release --bin mosaud` failed; fix the build or give a binary with --mosaud");
+    }
+    Ok(root.join("target/release/mosaud"))
+}
+
+/// The plan, stage by stage: each step's status from its files, its state in the last
+/// manifest, its dependencies and its command.
+fn print_plan(plan: &Plan, root: &Path, jobs: usize, cores: usize) -> Result<()> {
+    let spec = &plan.spec;
+    let manifest_path = root.join(&spec.out).join(MANIFEST_FILE);
+    let last = Manifest::read(&manifest_path)?;
+    if let Some(m) = &last
+        && let Err(e) = m.check_preset(&manifest_path, spec.preset)
+    {
+        println!("warning: {e}");
+    }
+    let names = |v: Vec<String>| v.join(", ");
+    println!(
+        "grid: preset {}, datasets {}, methods {}, seeds {}, pretraining {}",
+        spec.preset,
+        names(spec.datasets.iter().map(|d| d.name().to_string()).collect()),
+        names(spec.methods.iter().map(|m| m.name.clone()).collect()),
+        names(spec.seeds.iter().map(u64::to_string).collect()),
+        if spec.share_pretraining { "shared by the seeds" } else { "one per seed" }
+    );
+    println!(
+        "run in {} with OMP_NUM_THREADS={t} RAYON_NUM_THREADS={t}; {jobs} job(s) at a time on {cores} cores",
+        root.display(),
+        t = spec.threads_per_job
+    );
+    if let Err(e) = check_thread_budget(jobs, spec.threads_per_job, cores) {
+        println!("warning: {e}");
+    }
+    let mut tally = [0usize; 3];
+    for kind in StepKind::ALL {
+        let steps: Vec<_> = plan.steps.iter().filter(|s| s.kind == kind).collect();
+        if steps.is_empty() {
+            continue;
+        }
+        println!("\n## {} ({} steps)", kind.name(), steps.len());
+        for s in steps {
+            let st = match status(&s.done_when, root) {
+                Ok(st) => {
+                    tally[match st {
+                        mosaud_grid::Status::Done => 0,
+                        mosaud_grid::Status::Partial { .. } => 1,
+                        mosaud_grid::Status::NotStarted => 2,
+                    }] += 1;
+                    st.to_string()
+                }
+                Err(e) => format!("unreadable: {e}"),
+            };
+            let was = match last.as_ref().and_then(|m| m.record(&s.id)).map(|r| &r.state) {
+                Some(State::Failed { exit_code, detail }) => {
+                    format!(", failed last time ({detail}, exit {exit_code:?})")
+                }
+                Some(State::Blocked { by }) => format!(", blocked last time by {by}"),
+                Some(State::Interrupted { .. }) => ", interrupted last time".into(),
+                _ => String::new(),
+            };
+            let deps = if s.deps.is_empty() { String::new() } else { format!(", after {}", s.deps.join(" ")) };
+            println!("[{st}{was}] {}{deps}", s.id);
+            println!("    mosaud {}", s.argv.iter().map(|a| quote(a)).collect::<Vec<_>>().join(" "));
+        }
+    }
+    println!("\n{} steps: {} done, {} partial, {} not started", plan.steps.len(), tally[0], tally[1], tally[2]);
+    Ok(())
+}
+
+/// `a` as a shell word.
+fn quote(a: &str) -> String {
+    let plain = |c: char| c.is_ascii_alphanumeric() || "_./=,:+-@%".contains(c);
+    if !a.is_empty() && a.chars().all(plain) { a.to_string() } else { format!("'{}'", a.replace('\'', r"'\''")) }
+}
