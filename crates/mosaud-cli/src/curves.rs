@@ -36,10 +36,19 @@ pub struct CurvesArgs {
     /// runs) to this markdown file, e.g. `--table plots/kitchen-mixed.md`; it is always printed to stdout.
     #[arg(long, value_name = "FILE.md")]
     table: Option<PathBuf>,
+    /// Use only the evaluations up to this env step (e.g. the env step every run has reached),
+    /// so that the table's area under the curve and final return compare equal spans.
+    #[arg(long, value_name = "ENV_STEP")]
+    until: Option<u64>,
 }
 
 pub fn run(args: &CurvesArgs) -> Result<()> {
-    let groups = load_groups(&args.runs)?;
+    let mut groups = load_groups(&args.runs)?;
+    if let Some(until) = args.until {
+        for (_, points) in groups.iter_mut().flat_map(|g| g.runs.iter_mut()) {
+            points.retain(|p| p.env_step <= until);
+        }
+    }
     let spec = CurveSpec::kitchen(args.title.clone(), groups.iter().map(|g| g.curves()).collect());
     draw_curves(&args.out, &spec)?;
     let table = markdown_table(&groups.iter().filter_map(|g| g.summary()).collect::<Vec<_>>());

@@ -48,9 +48,32 @@ fn two_runs_give_a_png_and_a_table() {
     let bytes = std::fs::read(&png).unwrap();
     assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 5_000, "{} bytes", bytes.len());
     let table = std::fs::read_to_string(&md).unwrap();
-    // Finals 3 and 4: 3.50 ± 0.71; last three 2 and 8/3: 2.33 ± 0.47.
-    assert!(table.contains("| SUPE | 2 | 3.50 ± 0.71 | 2.33 ± 0.47 | 8000 |"), "{table}");
+    // Finals 3 and 4: 3.50 ± 0.71; last three 2 and 8/3: 2.33 ± 0.47; areas over the span
+    // (0.5 + 1.5 + 2.5)/3 = 1.5 and (1 + 2 + 3)/3 = 2: 1.75 ± 0.35; 1 task at 4000 and 4000,
+    // 2 at 6000 and 4000, 3 at 8000 and 8000.
+    assert!(
+        table.contains("| SUPE | 2 | 3.50 ± 0.71 | 2.33 ± 0.47 | 1.75 ± 0.35 | 4000 / 5000 / 8000 | 8000 |"),
+        "{table}"
+    );
     assert_eq!(stdout, table);
+
+    // --until 6000: finals 2 and 2; last three 1 and 4/3; areas 1 and 1.5; nobody reaches 3.
+    let (ok, stdout, stderr) = mosaud(&[
+        "curves",
+        "--run",
+        &format!("{}=SUPE", a.display()),
+        "--run",
+        &format!("{}=SUPE", b.display()),
+        "--out",
+        png.to_str().unwrap(),
+        "--until",
+        "6000",
+    ]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("| SUPE | 2 | 2.00 ± 0.00 | 1.17 ± 0.24 | 1.25 ± 0.35 | 4000 / 5000 / – | 6000 |"),
+        "{stdout}"
+    );
 }
 
 #[test]
