@@ -31,7 +31,7 @@ const CHUNK_ELEMENTS: u64 = 1 << 14;
 
 const ROW_HINT: &str = "a D4RL-layout file needs observations, actions, rewards and terminals";
 
-/// Writes `data` atomically (temporary `.partial` file, then rename): an interrupted write
+/// Writes `data` atomically (a temporary `.partial.*` file, then rename): an interrupted write
 /// leaves no file under `path`.
 pub fn write_d4rl(path: &Path, data: &Dataset, meta: &FileMeta, options: &WriteOptions) -> Result<(), DataFileError> {
     let werr = |detail: String| DataFileError::Write { path: path.into(), detail };

@@ -66,7 +66,8 @@ fn round_trip_keeps_rows_boundaries_and_provenance() {
         same_rows(&d, &back.dataset);
         let want_timeouts = if timeouts_kept { d.timeouts.clone() } else { vec![false; d.len()] };
         assert_eq!(back.dataset.timeouts, want_timeouts);
-        assert!(!dir.path().join("sub/out.hdf5.partial").exists());
+        let left: Vec<_> = std::fs::read_dir(dir.path().join("sub")).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(left, ["out.hdf5"], "a temporary file was left behind");
     }
 }
 
@@ -329,12 +330,19 @@ fn truncated_corrupt_and_interrupted_files_are_refused() {
     let e = read_dataset(&dir.path().join("absent.hdf5")).unwrap_err().to_string();
     assert!(e.contains("absent.hdf5") && e.contains("no such file"), "{e}");
 
-    // A write that cannot finish leaves nothing under the destination name.
-    let dest = dir.path().join("interrupted.hdf5");
-    std::fs::create_dir(dir.path().join("interrupted.hdf5.partial")).unwrap();
-    let e = write_d4rl(&dest, &sample(), &meta(), &WriteOptions::default()).unwrap_err().to_string();
+    // A write that cannot finish (its final rename fails: a folder holds the name) leaves
+    // that folder as it was and no temporary file.
+    let blocked = dir.path().join("interrupted.hdf5");
+    std::fs::create_dir(&blocked).unwrap();
+    std::fs::write(blocked.join("keep"), b"x").unwrap();
+    let e = write_d4rl(&blocked, &sample(), &meta(), &WriteOptions::default()).unwrap_err().to_string();
     assert!(e.contains("interrupted.hdf5"), "{e}");
-    assert!(!dest.exists());
+    assert!(blocked.join("keep").is_file());
+    let partials = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().contains(".partial"));
+    assert_eq!(partials.count(), 0, "a temporary file was left behind");
+    let dest = dir.path().join("refused.hdf5");
 
     // Inconsistent input is refused before anything is written.
     let mut bad = meta();

@@ -4,7 +4,7 @@
 //! - `dynamics.json`: [`DynamicsCheckpointMeta`], naming the tensor file and its SHA-256 and
 //!   the fingerprint of the skill checkpoint whose labels D was trained on.
 //!
-//! Both are written atomically (`<name>.partial` in the same folder, fsync, rename:
+//! Both are written atomically (`<name>.partial.<pid>.<n>` in the same folder, fsync, rename:
 //! [`mosaud_core::atomic`]); the JSON goes last and is the commit point, so an interruption
 //! leaves the previous checkpoint readable, and only then is the older tensor file removed.
 //! A checkpoint only fits the skills whose labels trained it: loading it against another
