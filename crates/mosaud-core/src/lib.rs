@@ -28,6 +28,7 @@ pub mod imagination;
 pub mod planner;
 pub mod policy;
 pub mod reward;
+pub mod sampling;
 pub mod skill;
 pub mod state;
 pub mod tanh_space;

@@ -18,6 +18,7 @@ use crate::config::{InvalidMppiConfig, MppiConfig};
 use crate::trace::{MppiIteration, MppiTrace};
 use mosaud_core::error::CheckpointError;
 use mosaud_core::imagination::{ValueRule, WarmStart, imagined_return, policy_rollout};
+use mosaud_core::sampling::{draw_elite_first_step, sample_candidates, weighted_elites, weighted_moments};
 use mosaud_core::state::{Checkpointable, StateReader};
 use mosaud_core::{Plan, Planner, PlanningModels};
 use tch::{Kind, Tensor};
@@ -85,24 +86,16 @@ impl Mppi {
         let mut iterations = Vec::with_capacity(c.iterations);
         for _ in 0..c.iterations {
             // Candidates: clipped Gaussian samples, then the policy trajectories.
-            let noise = Tensor::randn([h, c.samples as i64, z], opts);
-            let samples = (mean.unsqueeze(1) + std.unsqueeze(1) * noise).clamp(-clip, clip);
-            let candidates = Tensor::cat(&[&samples, &policy_skills], 1);
+            let candidates = sample_candidates(&mean, &std, c.samples, &policy_skills, clip);
             let values = imagined_return(s, &candidates, m, &rule, "planner.mppi");
 
             // The K best (all N when elites = 0) and their exponential weights.
-            let (elite_values, elite_indices) = values.topk(k, 0, true, true);
-            let elites = candidates.index_select(1, &elite_indices);
-            let score = ((&elite_values - elite_values.max()) * c.temperature).exp();
-            let weights = &score / score.sum(Kind::Float);
+            let (elite_values, elite_indices, elites, weights) =
+                weighted_elites(&candidates, &values, k, c.temperature);
 
             // The weighted mean and std replace the old ones outright (no momentum).
-            let w = weights.view([1, k, 1]);
-            mean = (&w * &elites).sum_dim_intlist(1, false, None::<Kind>);
-            std = (&w * (&elites - mean.unsqueeze(1)).square())
-                .sum_dim_intlist(1, false, None::<Kind>)
-                .sqrt()
-                .clamp(c.min_std, c.max_std);
+            let (new_mean, new_std) = weighted_moments(&weights, &elites);
+            (mean, std) = (new_mean, new_std.clamp(c.min_std, c.max_std));
             iterations.push(MppiIteration {
                 candidates,
                 values,
@@ -117,8 +110,7 @@ impl Mppi {
 
         // Output: one elite drawn by weight, its first step, plus N(0, std[0]²), clipped.
         let last = iterations.last().expect("validate() asks for iterations ≥ 1");
-        let chosen_elite = last.weights.multinomial(1, false);
-        let centre = last.elites.get(0).index_select(0, &chosen_elite).squeeze_dim(0);
+        let (chosen_elite, centre) = draw_elite_first_step(&last.weights, &last.elites);
         let skill = (&centre + std.get(0) * Tensor::randn([z], opts)).clamp(-clip, clip);
 
         if c.warm_start {

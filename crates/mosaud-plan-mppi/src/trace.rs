@@ -5,30 +5,11 @@
 //! costs nothing.
 
 use mosaud_core::Metrics;
-use tch::{Device, Kind, Tensor};
+use mosaud_core::sampling::SampledIteration;
+use tch::{Kind, Tensor};
 
-/// One MPPI iteration. `H` = horizon, `N` = samples + P candidates (samples first, then the
-/// P policy trajectories), `K` = weighted candidates (`elites`, or N when `elites = 0`),
-/// `Z` = skill dim; all skills in tanh space.
-#[derive(Debug)]
-pub struct MppiIteration {
-    /// `[H, N, Z]` the candidates: clipped Gaussian samples, then the policy trajectories.
-    pub candidates: Tensor,
-    /// `[N]` imagined return of each candidate.
-    pub values: Tensor,
-    /// `[K]` int64 candidate indices of the elites, best first.
-    pub elite_indices: Tensor,
-    /// `[K]` their values, descending.
-    pub elite_values: Tensor,
-    /// `[H, K, Z]` their skills.
-    pub elites: Tensor,
-    /// `[K]` weights, w ∝ exp(temperature · (V − max V)), summing to 1.
-    pub weights: Tensor,
-    /// `[H, Z]` the weighted elite mean (the next iteration's sampling mean).
-    pub mean: Tensor,
-    /// `[H, Z]` the weighted elite std, clipped to [min_std, max_std].
-    pub std: Tensor,
-}
+/// One iteration (shared with the other sampling planner).
+pub type MppiIteration = SampledIteration;
 
 /// Everything one decision computed.
 #[derive(Debug)]
@@ -76,43 +57,11 @@ impl MppiTrace {
     /// - MPPI only: `planner/weight_ess`, the effective number of weighted candidates
     ///   1 / Σ w² (from 1 to K).
     ///
-    /// One device-to-host copy.
+    /// One device-to-host copy ([`SampledIteration::metrics`]).
     pub fn metrics(&self, samples: usize) -> Metrics {
         let it = self.last();
-        let n = it.values.size()[0];
-        let n_s = samples as i64;
-        let mut names = vec![
-            "planner/value_max",
-            "planner/value_mean",
-            "planner/elite_value_mean",
-            "planner/elite_value_min",
-            "planner/policy_elite_fraction",
-            "planner/weight_max",
-            "planner/weight_ess",
-            "planner/std_mean",
-            "planner/std_first",
-        ];
-        let mut stats = vec![
-            it.values.max(),
-            it.values.mean(Kind::Float),
-            it.elite_values.mean(Kind::Float),
-            it.elite_values.min(),
-            it.elite_indices.ge(n_s).to_kind(Kind::Float).mean(Kind::Float),
-            it.weights.max(),
-            it.weights.square().sum(Kind::Float).reciprocal(),
-            it.std.mean(Kind::Float),
-            it.std.get(0).mean(Kind::Float),
-        ];
-        if n > n_s {
-            names.push("planner/policy_value_max");
-            stats.push(it.values.narrow(0, n_s, n - n_s).max());
-        }
-        let stats = Tensor::stack(&stats, 0).to_kind(Kind::Double).to_device(Device::Cpu);
-        let values: Vec<f64> = Vec::try_from(&stats).expect("a 1-d double tensor");
-        let mut m = Metrics::new();
-        for (name, v) in names.into_iter().zip(values) {
-            m.insert(name, v);
-        }
+        let mut m =
+            it.metrics(samples, vec![("planner/weight_ess", it.weights.square().sum(Kind::Float).reciprocal())]);
         m.insert("planner/warm_started", f64::from(u8::from(self.warm_started)));
         m
     }

@@ -29,6 +29,7 @@ use crate::config::{CemConfig, InvalidCemConfig, MomentumOn, Output};
 use crate::trace::{CemIteration, CemTrace};
 use mosaud_core::error::CheckpointError;
 use mosaud_core::imagination::{ValueRule, WarmStart, imagined_return, policy_rollout};
+use mosaud_core::sampling::{draw_elite_first_step, sample_candidates, weighted_elites, weighted_moments};
 use mosaud_core::state::{Checkpointable, StateReader};
 use mosaud_core::{Plan, Planner, PlanningModels};
 use tch::{Kind, Tensor};
@@ -86,22 +87,14 @@ impl Cem {
         let mut iterations = Vec::with_capacity(c.iterations);
         for _ in 0..c.iterations {
             // Candidates: clipped Gaussian samples, then the policy trajectories.
-            let noise = Tensor::randn([h, c.samples as i64, z], opts);
-            let samples = (mean.unsqueeze(1) + std.unsqueeze(1) * noise).clamp(-clip, clip);
-            let candidates = Tensor::cat(&[&samples, &policy_skills], 1);
+            let candidates = sample_candidates(&mean, &std, c.samples, &policy_skills, clip);
             let values = imagined_return(s, &candidates, m, &rule, "planner.cem");
 
-            // Elites and their softmax weights.
-            let (elite_values, elite_indices) = values.topk(k, 0, true, true);
-            let elites = candidates.index_select(1, &elite_indices);
-            let score = ((&elite_values - elite_values.max()) * c.temperature).exp();
-            let weights = &score / score.sum(Kind::Float);
-
-            // Weighted elite mean and std; momentum on the mean, clip on the std.
-            let w = weights.view([1, k, 1]);
-            let new_mean = (&w * &elites).sum_dim_intlist(1, false, None::<Kind>);
-            let new_std =
-                (&w * (&elites - new_mean.unsqueeze(1)).square()).sum_dim_intlist(1, false, None::<Kind>).sqrt();
+            // Elites and their softmax weights; their weighted mean and std.
+            let (elite_values, elite_indices, elites, weights) =
+                weighted_elites(&candidates, &values, k, c.temperature);
+            let (new_mean, new_std) = weighted_moments(&weights, &elites);
+            // Momentum on the mean, clip on the std.
             mean = match c.momentum_on {
                 MomentumOn::Old => new_mean * mom + &mean * (1.0 - mom),
                 MomentumOn::New => &mean * mom + new_mean * (1.0 - mom),
@@ -124,8 +117,7 @@ impl Cem {
         let last = iterations.last().expect("validate() asks for iterations ≥ 1");
         let (chosen_elite, centre) = match c.output {
             Output::EliteFirstStep => {
-                let i = last.weights.multinomial(1, false);
-                let centre = last.elites.get(0).index_select(0, &i).squeeze_dim(0);
+                let (i, centre) = draw_elite_first_step(&last.weights, &last.elites);
                 (Some(i), centre)
             }
             Output::MeanSample => (None, mean.get(0)),

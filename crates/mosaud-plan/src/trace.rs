@@ -5,29 +5,11 @@
 //! costs nothing; golden tests compare it with a torch transcription iteration by iteration.
 
 use mosaud_core::Metrics;
-use tch::{Device, Kind, Tensor};
+use mosaud_core::sampling::SampledIteration;
+use tch::Tensor;
 
-/// One CEM iteration. `H` = horizon, `N` = samples + P candidates (samples first, then the
-/// P policy trajectories), `K` = elites, `Z` = skill dim; all skills in tanh space.
-#[derive(Debug)]
-pub struct CemIteration {
-    /// `[H, N, Z]` the candidates: clipped Gaussian samples, then the policy trajectories.
-    pub candidates: Tensor,
-    /// `[N]` imagined return of each candidate.
-    pub values: Tensor,
-    /// `[K]` int64 candidate indices of the elites, best first (`topk`, sorted).
-    pub elite_indices: Tensor,
-    /// `[K]` their values, descending.
-    pub elite_values: Tensor,
-    /// `[H, K, Z]` their skills.
-    pub elites: Tensor,
-    /// `[K]` softmax weights, w ∝ exp(temperature · (V − max V)), summing to 1.
-    pub weights: Tensor,
-    /// `[H, Z]` the sampling mean after this iteration's (momentum) update.
-    pub mean: Tensor,
-    /// `[H, Z]` the std after this iteration's update (clipped to [min_std, max_std]).
-    pub std: Tensor,
-}
+/// One iteration (shared with the other sampling planner).
+pub type CemIteration = SampledIteration;
 
 /// Everything one decision computed.
 #[derive(Debug)]
@@ -66,41 +48,10 @@ impl CemTrace {
     ///   (the output noise scale);
     /// - `planner/warm_started`: 1 when the initial mean came from the previous decision.
     ///
-    /// One device-to-host copy.
+    /// One device-to-host copy ([`SampledIteration::metrics`]).
     pub fn metrics(&self, samples: usize) -> Metrics {
         let it = self.last();
-        let n = it.values.size()[0];
-        let n_s = samples as i64;
-        let mut names = vec![
-            "planner/value_max",
-            "planner/value_mean",
-            "planner/elite_value_mean",
-            "planner/elite_value_min",
-            "planner/policy_elite_fraction",
-            "planner/weight_max",
-            "planner/std_mean",
-            "planner/std_first",
-        ];
-        let mut stats = vec![
-            it.values.max(),
-            it.values.mean(Kind::Float),
-            it.elite_values.mean(Kind::Float),
-            it.elite_values.min(),
-            it.elite_indices.ge(n_s).to_kind(Kind::Float).mean(Kind::Float),
-            it.weights.max(),
-            it.std.mean(Kind::Float),
-            it.std.get(0).mean(Kind::Float),
-        ];
-        if n > n_s {
-            names.push("planner/policy_value_max");
-            stats.push(it.values.narrow(0, n_s, n - n_s).max());
-        }
-        let stats = Tensor::stack(&stats, 0).to_kind(Kind::Double).to_device(Device::Cpu);
-        let values: Vec<f64> = Vec::try_from(&stats).expect("a 1-d double tensor");
-        let mut m = Metrics::new();
-        for (name, v) in names.into_iter().zip(values) {
-            m.insert(name, v);
-        }
+        let mut m = it.metrics(samples, Vec::new());
         m.insert("planner/warm_started", f64::from(u8::from(self.warm_started)));
         m
     }
