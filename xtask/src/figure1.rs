@@ -1,12 +1,16 @@
 //! `cargo xtask reproduce-figure1`: the paper's Figure 1 grid (dataset × method × seed) as
-//! one resumable command, run on this machine. The grid, its status and the scheduler are
+//! one resumable command, run on this machine or written as Slurm job arrays
+//! (`--emit slurm DIR`). The grid, its status, the scheduler and the emitter are
 //! `mosaud-grid`'s; this file parses the flags, finds or builds `mosaud` and prints.
 
 use crate::paths;
 use anyhow::{Context, Result, bail};
 use mosaud_grid::local::check_thread_budget;
 use mosaud_grid::manifest::{MANIFEST_FILE, Manifest, State};
-use mosaud_grid::{GridSpec, LocalOptions, Plan, Preset, StepKind, expand, run_local, status};
+use mosaud_grid::shell::quote;
+use mosaud_grid::slurm::Stage;
+use mosaud_grid::states::{STATES_DIR, has_states, read_state, refresh_manifest, state_path};
+use mosaud_grid::{GridSpec, LocalOptions, Plan, Preset, SlurmOptions, StepKind, expand, run_local, status};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -20,6 +24,9 @@ use std::process::Command;
 /// and `<out>/manifest.json` (every step's command, state, fingerprint). Ctrl-C stops at the
 /// runs' next checkpoints; run the same command again to continue. docs/reproduce.md has the
 /// details.
+///
+/// With `--emit slurm DIR` nothing runs here: DIR gets one job-array script per stage and
+/// `submit.sh`, which submits them in order (docs/slurm.md).
 #[derive(clap::Args)]
 pub struct Figure1Args {
     /// Run size of every step: smoke (seconds per run, tiny data), cpu (about 45 minutes per
@@ -51,18 +58,32 @@ pub struct Figure1Args {
     /// Output folder (relative paths: from the current directory).
     #[arg(long, default_value = "results/figure1")]
     out: PathBuf,
-    /// Print the plan with each step's status and command; run nothing.
+    /// Print the plan with each step's status and command; run nothing. When Slurm tasks of
+    /// the grid wrote state files (`<out>/states/`), merge them into `<out>/manifest.json`.
     #[arg(long)]
     dry_run: bool,
     /// The `mosaud` binary (default: `cargo build --release --bin mosaud`, then
-    /// target/release/mosaud).
+    /// target/release/mosaud; with --emit: target/release/mosaud, not built).
     #[arg(long)]
     mosaud: Option<PathBuf>,
+    /// Write the grid as batch scripts instead of running it: `--emit slurm DIR` writes one
+    /// Slurm job array per stage (data, pretrain, labels, dynamics, online, then collect:
+    /// `mosaud figure`) and DIR/submit.sh, which submits them in order, each after the one
+    /// before succeeded; prints the command to submit, runs nothing. Paths in the scripts are
+    /// absolute. Emitting again is safe; submitting again resumes (docs/slurm.md).
+    #[arg(long, num_args = 2, value_names = ["EMITTER", "DIR"])]
+    emit: Option<Vec<String>>,
 }
+
+/// The emitters of `--emit`.
+const EMITTERS: [&str; 1] = ["slurm"];
 
 pub fn run(args: &Figure1Args) -> Result<()> {
     let root = paths::root();
     let cwd = std::env::current_dir().context("reading the current directory")?;
+    if let Some(emit) = &args.emit {
+        return emit_scripts(args, &root, &cwd, &emit[0], Path::new(&emit[1]));
+    }
     let out = cwd.join(&args.out);
     // Relative to the repository root when inside it (the commands run there): shorter commands.
     let out = out.strip_prefix(&root).map(Path::to_path_buf).unwrap_or(out);
@@ -71,13 +92,7 @@ pub fn run(args: &Figure1Args) -> Result<()> {
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let jobs = args.jobs.unwrap_or((cores / args.threads.max(1)).max(1));
-    let mut spec = GridSpec::new(out);
-    spec.preset = args.preset;
-    spec.datasets = GridSpec::parse_datasets(&args.datasets)?;
-    spec.methods = GridSpec::parse_methods(&args.methods)?;
-    spec.seeds = (1..=args.seeds).collect();
-    spec.share_pretraining = args.share_pretraining;
-    spec.threads_per_job = args.threads;
+    let spec = grid_spec(args, out)?;
     let plan = expand(&spec)?;
     if args.dry_run {
         return print_plan(&plan, &root, jobs, cores);
@@ -121,6 +136,63 @@ pub fn run(args: &Figure1Args) -> Result<()> {
     Ok(())
 }
 
+/// The grid of the flags, written into `out`.
+fn grid_spec(args: &Figure1Args, out: PathBuf) -> Result<GridSpec> {
+    let mut spec = GridSpec::new(out);
+    spec.preset = args.preset;
+    spec.datasets = GridSpec::parse_datasets(&args.datasets)?;
+    spec.methods = GridSpec::parse_methods(&args.methods)?;
+    spec.seeds = (1..=args.seeds).collect();
+    spec.share_pretraining = args.share_pretraining;
+    spec.threads_per_job = args.threads;
+    Ok(spec)
+}
+
+/// `--emit slurm DIR`: the scripts, with absolute paths (a cluster runs them from elsewhere).
+fn emit_scripts(args: &Figure1Args, root: &Path, cwd: &Path, emitter: &str, dir: &Path) -> Result<()> {
+    if !EMITTERS.contains(&emitter) {
+        bail!("--emit `{emitter}` is not known: use {} (as in `--emit slurm DIR`)", EMITTERS.join(", "));
+    }
+    if args.dry_run {
+        bail!("--emit and --dry-run do not go together: --emit runs nothing already");
+    }
+    if args.jobs.is_some() {
+        bail!("--jobs is for the local runner; with --emit slurm, Slurm decides how many tasks run at once");
+    }
+    if args.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let mut spec = grid_spec(args, cwd.join(&args.out))?;
+    spec.config_dir = root.join("configs");
+    let plan = expand(&spec)?;
+    let mosaud = match &args.mosaud {
+        Some(p) => cwd.join(p),
+        None => root.join("target/release/mosaud"),
+    };
+    let opts = SlurmOptions { dir: cwd.join(dir), mosaud, workdir: root.to_path_buf() };
+    let e = mosaud_grid::emit(&plan, &opts)?;
+    println!("wrote {} stage scripts, lib.sh and submit.sh into {}:", e.stages.len(), e.dir.display());
+    for st in &e.stages {
+        let what = match st.stage {
+            Stage::Step(_) => format!("{} array tasks", st.steps.len()),
+            Stage::Collect => "one job: mosaud figure".into(),
+        };
+        println!("  {:<9} {} ({what})", st.stage.name(), st.script.display());
+    }
+    println!(
+        "manifest: {}; each task writes {}/<step>.json",
+        e.manifest.display(),
+        spec.out.join(STATES_DIR).display()
+    );
+    println!(
+        "submit with:
+  {}",
+        quote(&e.submit.to_string_lossy())
+    );
+    println!("(extra sbatch options go after it, e.g. --partition=NAME --account=NAME)");
+    Ok(())
+}
+
 fn build_mosaud(root: &Path) -> Result<PathBuf> {
     eprintln!("building mosaud: cargo build --release --bin mosaud");
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
@@ -140,8 +212,21 @@ fn build_mosaud(root: &Path) -> Result<PathBuf> {
 /// manifest, its dependencies and its command.
 fn print_plan(plan: &Plan, root: &Path, jobs: usize, cores: usize) -> Result<()> {
     let spec = &plan.spec;
-    let manifest_path = root.join(&spec.out).join(MANIFEST_FILE);
-    let last = Manifest::read(&manifest_path)?;
+    let out = root.join(&spec.out);
+    let manifest_path = out.join(MANIFEST_FILE);
+    let last = if has_states(&out) {
+        let refreshed = refresh_manifest(&out, root)?;
+        if let Some((_, n)) = &refreshed {
+            println!(
+                "merged the Slurm state files of {} into {} ({n} record(s) changed)",
+                out.join(STATES_DIR).display(),
+                manifest_path.display()
+            );
+        }
+        refreshed.map(|(m, _)| m)
+    } else {
+        Manifest::read(&manifest_path)?
+    };
     if let Some(m) = &last
         && let Err(e) = m.check_preset(&manifest_path, spec.preset)
     {
@@ -189,6 +274,7 @@ fn print_plan(plan: &Plan, root: &Path, jobs: usize, cores: usize) -> Result<()>
                 }
                 Some(State::Blocked { by }) => format!(", blocked last time by {by}"),
                 Some(State::Interrupted { .. }) => ", interrupted last time".into(),
+                Some(State::Running) => ", running according to the manifest".into(),
                 _ => String::new(),
             };
             let deps = if s.deps.is_empty() { String::new() } else { format!(", after {}", s.deps.join(" ")) };
@@ -197,11 +283,13 @@ fn print_plan(plan: &Plan, root: &Path, jobs: usize, cores: usize) -> Result<()>
         }
     }
     println!("\n{} steps: {} done, {} partial, {} not started", plan.steps.len(), tally[0], tally[1], tally[2]);
+    if let Some(c) = read_state(&state_path(&out, "collect"))? {
+        let state = match &c.state {
+            State::Failed { detail, .. } => format!("failed ({detail})"),
+            State::Interrupted { exit_code } => format!("interrupted (exit {exit_code})"),
+            s => serde_json::to_value(s).ok().and_then(|v| v["state"].as_str().map(String::from)).unwrap_or_default(),
+        };
+        println!("collect (Slurm, mosaud figure): {state}");
+    }
     Ok(())
-}
-
-/// `a` as a shell word.
-fn quote(a: &str) -> String {
-    let plain = |c: char| c.is_ascii_alphanumeric() || "_./=,:+-@%".contains(c);
-    if !a.is_empty() && a.chars().all(plain) { a.to_string() } else { format!("'{}'", a.replace('\'', r"'\''")) }
 }

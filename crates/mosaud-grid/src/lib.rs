@@ -6,7 +6,9 @@
 //! pretraining, online runs). [`status`] reads from the run folders how far each step got,
 //! [`manifest`] records every step's state in `<out>/manifest.json`, and [`local`] runs the
 //! plan on this machine with a bounded number of concurrent jobs, skipping what is done and
-//! resuming what was interrupted.
+//! resuming what was interrupted. [`slurm`] writes the same plan as Slurm job arrays, one per
+//! stage, whose tasks keep the same skip and resume rules and report their states through
+//! [`states`].
 //!
 //! Tensor-free: it starts the `mosaud` binary and reads JSON files, and links neither
 //! libtorch nor MuJoCo.
@@ -18,10 +20,15 @@ pub mod manifest;
 mod overlay;
 pub mod plan;
 pub mod progress;
+pub mod shell;
+pub mod slurm;
+pub mod states;
 pub mod status;
 
 pub use grid::{Dataset, GridSpec, Method, Preset, UnknownName};
 pub use local::{LocalError, LocalOptions, Summary, check_thread_budget, run_local};
 pub use manifest::{Manifest, State, StepRecord};
 pub use plan::{DoneWhen, Plan, PlanError, Step, StepKind, expand};
+pub use slurm::{Emitted, SlurmError, SlurmOptions, emit};
+pub use states::merge_states;
 pub use status::{Status, StatusError, status};

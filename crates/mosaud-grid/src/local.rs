@@ -242,12 +242,23 @@ fn schedule(
     Ok(())
 }
 
-/// The first step (in plan order) not yet run whose dependencies are all done.
+/// The ready step to start next: a step not yet run whose dependencies are all done, taking
+/// preparation steps (data, pretraining, labels, dynamics) before online runs, since each
+/// unblocks several runs, and online runs by seed, so that every dataset × method has its
+/// first seed (a whole, if thin, figure) before any has its second; plan order breaks ties.
 fn next_ready(plan: &Plan, m: &Manifest) -> Option<usize> {
-    plan.steps.iter().enumerate().position(|(i, s)| {
-        matches!(m.steps[i].state, State::NotStarted)
-            && s.deps.iter().all(|d| m.record(d).is_some_and(|r| r.state == State::Done))
-    })
+    plan.steps
+        .iter()
+        .enumerate()
+        .filter(|(i, s)| {
+            matches!(m.steps[*i].state, State::NotStarted)
+                && s.deps.iter().all(|d| m.record(d).is_some_and(|r| r.state == State::Done))
+        })
+        .min_by_key(|(i, s)| {
+            let online = s.kind == StepKind::Online;
+            (online, if online { s.seed } else { None }, *i)
+        })
+        .map(|(i, _)| i)
 }
 
 /// Marks every not-started step with a failed or blocked dependency as blocked; whether

@@ -126,3 +126,25 @@ fn too_many_threads_and_another_preset_are_refused() {
     let e = run_local(&expand(&spec).unwrap(), &options(&mosaud, 2)).unwrap_err().to_string();
     assert!(e.contains("manifest.json") && e.contains("`smoke` grid") && e.contains("--out"), "{e}");
 }
+
+#[test]
+fn one_job_runs_the_preparation_first_and_every_first_seed_before_a_second() {
+    let dir = tempfile::tempdir().unwrap();
+    let mosaud = fake_mosaud(dir.path(), "no-such-command:*", false);
+    let spec = smoke_grid(dir.path(), &[Dataset::Complete, Dataset::Mixed], "supe,mosaud", &[1, 2]);
+    let plan = expand(&spec).unwrap();
+    let summary = run_local(&plan, &options(&mosaud, 1)).unwrap();
+    assert_eq!(summary.completed.len(), plan.steps.len(), "{summary:?}");
+
+    let mut iv = intervals(&plan, &events(dir.path()));
+    iv.sort_by_key(|&(_, start, _)| start);
+    let order: Vec<&mosaud_grid::Step> = iv.iter().map(|(id, _, _)| plan.step(id).unwrap()).collect();
+    let first_online = order.iter().position(|s| s.kind == mosaud_grid::StepKind::Online).unwrap();
+    assert!(
+        order[first_online..].iter().all(|s| s.kind == mosaud_grid::StepKind::Online),
+        "every preparation step before the first online run: {:?}",
+        iv.iter().map(|x| &x.0).collect::<Vec<_>>()
+    );
+    let seeds: Vec<u64> = order[first_online..].iter().map(|s| s.seed.unwrap()).collect();
+    assert_eq!(seeds, [1, 1, 1, 1, 2, 2, 2, 2], "online runs of seed 1 first: {seeds:?}");
+}

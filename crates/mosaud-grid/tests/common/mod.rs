@@ -54,6 +54,7 @@ case "$1" in
   dynamics) mkdir -p "$outdir/dynamics"; echo '{{"skills_fingerprint": "w"}}' > "$outdir/dynamics/dynamics.json" ;;
   train) mkdir -p "$run/checkpoint"
     echo '{{"env_step": 1201, "online": {{"max_env_steps": 1200}}}}' > "$run/checkpoint/checkpoint.json" ;;
+  figure) mkdir -p "$(dirname "$out")"; echo png > "$out" ;;
   *) echo "unknown command $1" >&2; exit 2 ;;
 esac
 echo "end $(date +%s%N) $OMP_NUM_THREADS $*" >> "$LOG"
