@@ -5,6 +5,7 @@ mod data;
 mod doctor;
 mod dynamics;
 mod dynamics_report;
+mod figure;
 mod plan;
 mod pretrain;
 mod sac;
@@ -41,6 +42,10 @@ enum Command {
     /// Report the linked libtorch and MuJoCo, threads, CUDA and the kitchen model (used by
     /// `cargo xtask doctor`).
     Doctor(doctor::DoctorArgs),
+    /// The paper's Figure 1 from a results grid (`cargo xtask reproduce-figure1 --out DIR`): one
+    /// panel per dataset, per method the mean eval return over seeds with a shaded 95% bootstrap
+    /// interval and the planner's switch-on step, as PNG and SVG, and its markdown table.
+    Figure(figure::FigureArgs),
     /// Planner tools: benchmark a plan call against the model calls it is made of.
     Plan(plan::PlanArgs),
     /// Pretrain the skill model (SUPE/OPAL trajectory VAE) on an offline dataset, with
@@ -74,6 +79,7 @@ fn main() {
         Command::Data(args) => data::run(&args),
         Command::Doctor(args) => doctor::run(&args),
         Command::Dynamics(args) => dynamics::run(&args),
+        Command::Figure(args) => figure::run(&args),
         Command::Plan(args) => plan::run(&args),
         Command::Pretrain(args) => pretrain::run(&args),
         Command::Skills(args) => skills::run(&args),

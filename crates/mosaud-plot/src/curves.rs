@@ -2,13 +2,13 @@
 //! group of runs (e.g. the seeds of one method). With two or more runs, each run is a thin
 //! light line and the group's mean over its runs a thick one; a single run is drawn as the
 //! group's line. Numeric ticks on both axes, a legend with each label and its run count,
-//! all text from [`crate::glyphs`] (no fonts needed).
+//! all text in the embedded TrueType font of [`crate::font`] (no system fonts needed).
 //!
 //! The picture is drawn to a temporary file in the destination folder and renamed over the
 //! destination ([`mosaud_base::atomic`]), so an interrupted run never leaves half a PNG.
 
 use crate::PlotError;
-use crate::glyphs::{draw_text, draw_text_vertical, text_height, text_width};
+use crate::font::{draw_text, draw_text_vertical, text_height, text_width};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -19,7 +19,9 @@ const LEFT: i32 = 110;
 const TOP: i32 = 64;
 const RIGHT: i32 = W as i32 - 280;
 const BOTTOM: i32 = H as i32 - 84;
-const TEXT: i32 = 2;
+/// The size in pixels of labels and of the title.
+const TEXT: f64 = 18.0;
+const TITLE: f64 = 26.0;
 const GRID: RGBColor = RGBColor(225, 225, 225);
 const GREY: RGBColor = RGBColor(100, 100, 100);
 /// Tableau 10: distinct, print- and colour-blind-friendlier than pure RGB.
@@ -104,7 +106,7 @@ pub fn draw_curves(path: &Path, spec: &CurveSpec) -> Result<(), PlotError> {
 }
 
 /// A "nice" tick step (1, 2 or 5 × 10^k) near `raw`.
-fn nice_step(raw: f64) -> f64 {
+pub(crate) fn nice_step(raw: f64) -> f64 {
     let mag = 10f64.powf(raw.log10().floor());
     let f = raw / mag;
     mag * if f <= 1.0 {
@@ -131,6 +133,7 @@ fn ticks(lo: f64, hi: f64, step: f64) -> Vec<f64> {
 
 fn render(png: &Path, path: &Path, spec: &CurveSpec) -> Result<(), PlotError> {
     let err = |e: &dyn std::fmt::Display| PlotError::Draw { path: path.to_path_buf(), detail: e.to_string() };
+    crate::font::register()?;
     let root = BitMapBackend::new(png, (W, H)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
 
@@ -157,7 +160,8 @@ fn render(png: &Path, path: &Path, spec: &CurveSpec) -> Result<(), PlotError> {
         let (_, py) = px((0.0, y));
         line(vec![(LEFT, py), (RIGHT, py)], GRID.stroke_width(1))?;
         let label = format!("{:.*}", decimals(y_step), y);
-        draw_text(&root, LEFT - 10 - text_width(&label, TEXT), py - text_height(TEXT) / 2, &label, BLACK, TEXT);
+        draw_text(&root, LEFT - 10 - text_width(&label, TEXT), py - text_height(TEXT) / 2, &label, BLACK, TEXT)
+            .map_err(|e| err(&e))?;
     }
     let x_ticks = ticks(0.0, x_max, x_step);
     let (div, suffix) = if x_max >= 1e6 {
@@ -178,14 +182,15 @@ fn render(png: &Path, path: &Path, spec: &CurveSpec) -> Result<(), PlotError> {
         line(vec![(qx, BOTTOM), (qx, BOTTOM + 6)], BLACK.stroke_width(1))?;
         if i % stride == 0 {
             let label = x_label(x);
-            draw_text(&root, qx - text_width(&label, TEXT) / 2, BOTTOM + 12, &label, BLACK, TEXT);
+            draw_text(&root, qx - text_width(&label, TEXT) / 2, BOTTOM + 12, &label, BLACK, TEXT)
+                .map_err(|e| err(&e))?;
         }
     }
     line(vec![(LEFT, TOP), (LEFT, BOTTOM), (RIGHT, BOTTOM)], BLACK.stroke_width(2))?;
 
     // Titles.
-    let fit = |s: &str, width: i32, scale: i32| -> String {
-        let max = (width / text_width("m", scale)).max(1) as usize;
+    let fit = |s: &str, width: i32, size: f64| -> String {
+        let max = (width / text_width("m", size).max(1)).max(1) as usize;
         if s.chars().count() <= max {
             s.into()
         } else {
@@ -193,13 +198,14 @@ fn render(png: &Path, path: &Path, spec: &CurveSpec) -> Result<(), PlotError> {
         }
     };
     // Large when it fits, smaller (and shortened if need be) when it does not.
-    let ts = if text_width(&spec.title, 3) <= W as i32 - 40 { 3 } else { TEXT };
+    let ts = if text_width(&spec.title, TITLE) <= W as i32 - 40 { TITLE } else { TEXT };
     let title = fit(&spec.title, W as i32 - 40, ts);
-    draw_text(&root, (W as i32 - text_width(&title, ts)) / 2, 30 - text_height(ts) / 2, &title, BLACK, ts);
+    draw_text(&root, (W as i32 - text_width(&title, ts)) / 2, 30 - text_height(ts) / 2, &title, BLACK, ts)
+        .map_err(|e| err(&e))?;
     let xl = fit(&spec.x_label, RIGHT - LEFT, TEXT);
-    draw_text(&root, (LEFT + RIGHT - text_width(&xl, TEXT)) / 2, BOTTOM + 46, &xl, BLACK, TEXT);
+    draw_text(&root, (LEFT + RIGHT - text_width(&xl, TEXT)) / 2, BOTTOM + 46, &xl, BLACK, TEXT).map_err(|e| err(&e))?;
     let yl = fit(&spec.y_label, BOTTOM - TOP, TEXT);
-    draw_text_vertical(&root, 20, (TOP + BOTTOM + text_width(&yl, TEXT)) / 2, &yl, BLACK, TEXT);
+    draw_text_vertical(&root, 20, (TOP + BOTTOM + text_width(&yl, TEXT)) / 2, &yl, BLACK, TEXT).map_err(|e| err(&e))?;
 
     // Runs (light, under everything), then the groups' lines (full colour, on top).
     let colour = |i: usize| PALETTE[i % PALETTE.len()];
@@ -232,7 +238,7 @@ fn render(png: &Path, path: &Path, spec: &CurveSpec) -> Result<(), PlotError> {
 
     // Legend column: swatch and label (wrapped over two lines at most), then the run count.
     let (lx, mut ly) = (RIGHT + 24, TOP);
-    let per_line = ((W as i32 - 10 - (lx + 44)) / text_width("m", TEXT)).max(1) as usize;
+    let per_line = ((W as i32 - 10 - (lx + 44)) / text_width("m", TEXT).max(1)).max(1) as usize;
     for (i, g) in spec.groups.iter().enumerate() {
         let chars: Vec<char> = g.label.chars().collect();
         let mut lines: Vec<String> = chars.chunks(per_line).map(|c| c.iter().collect()).collect();
@@ -243,16 +249,16 @@ fn render(png: &Path, path: &Path, spec: &CurveSpec) -> Result<(), PlotError> {
         let needed = (lines.len().max(1) as i32 + 1) * 20 + 16;
         if ly + needed > H as i32 - 10 {
             let rest = format!("+ {} more", spec.groups.len() - i);
-            draw_text(&root, lx, ly, &rest, GREY, TEXT);
+            draw_text(&root, lx, ly, &rest, GREY, TEXT).map_err(|e| err(&e))?;
             break;
         }
         line(vec![(lx, ly + 8), (lx + 32, ly + 8)], colour(i).stroke_width(4))?;
         for (k, l) in lines.iter().enumerate() {
-            draw_text(&root, lx + 44, ly + k as i32 * 20, l, BLACK, TEXT);
+            draw_text(&root, lx + 44, ly + k as i32 * 20, l, BLACK, TEXT).map_err(|e| err(&e))?;
         }
         let n = g.runs.len();
         let count = format!("n = {n} run{}", if n == 1 { "" } else { "s" });
-        draw_text(&root, lx + 44, ly + lines.len().max(1) as i32 * 20, &count, GREY, TEXT);
+        draw_text(&root, lx + 44, ly + lines.len().max(1) as i32 * 20, &count, GREY, TEXT).map_err(|e| err(&e))?;
         ly += needed;
     }
     root.present().map_err(|e| err(&e))

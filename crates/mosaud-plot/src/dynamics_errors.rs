@@ -9,7 +9,7 @@
 //! ([`mosaud_base::atomic`]), so an interruption never leaves half a PNG.
 
 use crate::PlotError;
-use crate::glyphs::{draw_text, draw_text_vertical, text_height, text_width};
+use crate::font::{draw_text, draw_text_vertical, text_height, text_width};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -67,7 +67,9 @@ const PW: i32 = 340;
 const PH: i32 = 300;
 const MARGIN: i32 = 60;
 const TOP: i32 = 60;
-const TEXT: i32 = 2;
+/// The size in pixels of labels and of the title.
+const TEXT: f64 = 18.0;
+const TITLE: f64 = 26.0;
 const LEGEND_ROW: i32 = 26;
 
 impl ErrorSpec {
@@ -176,6 +178,19 @@ fn dash_pieces(pts: &[(i32, i32)], dash: Dash) -> Vec<Vec<(i32, i32)>> {
     out
 }
 
+/// `s`, cut at the last character that keeps it within `width` pixels at `size`.
+fn fit_width(s: &str, width: i32, size: f64) -> String {
+    let mut out = String::new();
+    for c in s.chars() {
+        out.push(c);
+        if text_width(&out, size) > width {
+            out.pop();
+            break;
+        }
+    }
+    out
+}
+
 fn render(png: &Path, path: &Path, spec: &ErrorSpec, k: usize) -> Result<(), PlotError> {
     let err = |e: &dyn std::fmt::Display| PlotError::Draw { path: path.to_path_buf(), detail: e.to_string() };
     let cols = spec.panels.len().min(5) as i32;
@@ -185,22 +200,24 @@ fn render(png: &Path, path: &Path, spec: &ErrorSpec, k: usize) -> Result<(), Plo
     let legend_rows = spec.series.len().div_ceil(per_row) as i32;
     let legend_top = TOP + rows * PH + 40;
     let height = legend_top + legend_rows * LEGEND_ROW + 16;
+    crate::font::register()?;
     let root = BitMapBackend::new(png, (width as u32, height as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let line = |pts: Vec<(i32, i32)>, style: ShapeStyle| root.draw(&PathElement::new(pts, style)).map_err(|e| err(&e));
 
-    let ts = if text_width(&spec.title, 3) <= width - 40 { 3 } else { TEXT };
-    draw_text(&root, (width - text_width(&spec.title, ts)) / 2, 22, &spec.title, BLACK, ts);
+    let ts = if text_width(&spec.title, TITLE) <= width - 40 { TITLE } else { TEXT };
+    draw_text(&root, (width - text_width(&spec.title, ts)) / 2, 18, &spec.title, BLACK, ts).map_err(|e| err(&e))?;
     let yl = &spec.y_label;
-    draw_text_vertical(&root, 16, TOP + (rows * PH + text_width(yl, TEXT)) / 2, yl, BLACK, TEXT);
+    draw_text_vertical(&root, 16, TOP + (rows * PH + text_width(yl, TEXT)) / 2, yl, BLACK, TEXT)
+        .map_err(|e| err(&e))?;
     let xl = "k: skill steps predicted open loop";
-    draw_text(&root, (width - text_width(xl, TEXT)) / 2, TOP + rows * PH + 8, xl, BLACK, TEXT);
+    draw_text(&root, (width - text_width(xl, TEXT)) / 2, TOP + rows * PH + 8, xl, BLACK, TEXT).map_err(|e| err(&e))?;
 
     for (n, panel) in spec.panels.iter().enumerate() {
         let (x0, y0) = (MARGIN + (n as i32 % cols) * PW, TOP + (n as i32 / cols) * PH);
         let (left, right, top, bottom) = (x0 + 84, x0 + PW - 16, y0 + 30, y0 + PH - 44);
         let t = &panel.title;
-        draw_text(&root, x0 + (PW - text_width(t, TEXT)) / 2, y0 + 4, t, BLACK, TEXT);
+        draw_text(&root, x0 + (PW - text_width(t, TEXT)) / 2, y0 + 4, t, BLACK, TEXT).map_err(|e| err(&e))?;
         let positive = || panel.values.iter().flatten().copied().filter(|v| v.is_finite() && *v > 0.0);
         let (lo, hi) = (positive().fold(f64::INFINITY, f64::min), positive().fold(0.0, f64::max));
         line(vec![(left, top), (left, bottom), (right, bottom)], BLACK.stroke_width(2))?;
@@ -208,11 +225,13 @@ fn render(png: &Path, path: &Path, spec: &ErrorSpec, k: usize) -> Result<(), Plo
         for i in 0..k {
             let label = (i + 1).to_string();
             line(vec![(px_x(i), bottom), (px_x(i), bottom + 5)], BLACK.stroke_width(1))?;
-            draw_text(&root, px_x(i) - text_width(&label, TEXT) / 2, bottom + 10, &label, BLACK, TEXT);
+            draw_text(&root, px_x(i) - text_width(&label, TEXT) / 2, bottom + 10, &label, BLACK, TEXT)
+                .map_err(|e| err(&e))?;
         }
         if !lo.is_finite() {
             let msg = "no positive values";
-            draw_text(&root, (left + right - text_width(msg, TEXT)) / 2, (top + bottom) / 2, msg, GREY, TEXT);
+            draw_text(&root, (left + right - text_width(msg, TEXT)) / 2, (top + bottom) / 2, msg, GREY, TEXT)
+                .map_err(|e| err(&e))?;
             continue;
         }
         let (d_lo, mut d_hi) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
@@ -234,7 +253,8 @@ fn render(png: &Path, path: &Path, spec: &ErrorSpec, k: usize) -> Result<(), Plo
             let y = px_y(10f64.powi(d));
             line(vec![(left + 1, y), (right, y)], GRID.stroke_width(1))?;
             let label = format!("1e{d}");
-            draw_text(&root, left - 8 - text_width(&label, TEXT), y - text_height(TEXT) / 2, &label, BLACK, TEXT);
+            draw_text(&root, left - 8 - text_width(&label, TEXT), y - text_height(TEXT) / 2, &label, BLACK, TEXT)
+                .map_err(|e| err(&e))?;
         }
         for (s, values) in spec.series.iter().zip(&panel.values) {
             let c = colour(s);
@@ -264,9 +284,8 @@ fn render(png: &Path, path: &Path, spec: &ErrorSpec, k: usize) -> Result<(), Plo
         for piece in dash_pieces(&[(lx, ly + 8), (lx + 44, ly + 8)], s.dash) {
             line(piece, colour(s).stroke_width(3))?;
         }
-        let max = ((col_w - 64) / text_width("m", TEXT)).max(1) as usize;
-        let label: String = s.label.chars().take(max).collect();
-        draw_text(&root, lx + 56, ly, &label, BLACK, TEXT);
+        let label = fit_width(&s.label, col_w - 64, TEXT);
+        draw_text(&root, lx + 56, ly, &label, BLACK, TEXT).map_err(|e| err(&e))?;
     }
     root.present().map_err(|e| err(&e))
 }

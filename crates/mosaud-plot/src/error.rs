@@ -19,6 +19,11 @@ pub enum PlotError {
     /// A run folder does not exist or is not a folder.
     #[error("run folder {dir} does not exist or is not a folder")]
     NoRunDir { dir: PathBuf },
+    /// A results grid folder without a single run to draw.
+    #[error(
+        "no runs found in {dir}: it {detail}. Expected the layout of `cargo xtask reproduce-figure1 --out DIR`: DIR/<dataset>/<method>-seed<S>/eval.csv, e.g. DIR/kitchen-mixed/mosaud-seed1/eval.csv"
+    )]
+    NoGridRuns { dir: PathBuf, detail: String },
     /// plotters failed while drawing `path`.
     #[error("cannot draw the plot {path}: {detail}")]
     Draw { path: PathBuf, detail: String },

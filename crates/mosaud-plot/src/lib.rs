@@ -8,19 +8,32 @@
 //! [`dynamics_errors`] draws the k-step prediction errors of `mosaud dynamics report` (one
 //! log-scale panel per state group) and writes their markdown tables.
 //!
-//! Text is drawn from font8x8's bitmap glyphs ([`glyphs`]) because a fresh machine has no
-//! system TrueType fonts and plotters' font features are disabled in this workspace. Like
-//! `mosaud-base`, the crate links neither libtorch nor MuJoCo, so it builds and tests in
-//! seconds, also on a machine that has not been set up.
+//! [`figure`] draws the paper's Figure 1 from the output folder of
+//! `cargo xtask reproduce-figure1` (`mosaud figure`) as PNG and SVG: [`grid_runs`] finds the
+//! runs of the grid and says which are missing (expected from its manifest, read by
+//! [`grid_manifest`], or inferred from the folders), [`bootstrap`] computes the 95%
+//! percentile-bootstrap intervals over seeds, and [`figure_table`] writes the figure's
+//! markdown table.
+//!
+//! Text is rendered from DejaVu Sans, a TrueType font embedded in the binary and registered
+//! with plotters' `ab_glyph` renderer ([`font`]), because a fresh machine has no system
+//! fonts. Like `mosaud-base`, the crate links neither libtorch nor MuJoCo, so it builds and
+//! tests in seconds, also on a machine that has not been set up.
 //!
 //! Errors ([`PlotError`]) name the file (and the line) at fault; nothing here panics on bad
 //! input.
 
+pub mod bootstrap;
 pub mod curves;
 pub mod dynamics_errors;
 pub mod error;
 pub mod eval_csv;
-pub mod glyphs;
+pub mod figure;
+mod figure_legend;
+pub mod figure_table;
+pub mod font;
+pub mod grid_manifest;
+pub mod grid_runs;
 pub mod runs;
 pub mod summary;
 

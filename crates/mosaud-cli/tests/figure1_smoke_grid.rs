@@ -1,0 +1,120 @@
+//! The Figure 1 grid end to end on the smoke preset: all three datasets, SUPE and MoSAUD,
+//! two seeds (one pretraining per dataset, shared by the seeds), run by `mosaud-grid`'s local
+//! scheduler with this build's `mosaud`, then `mosaud figure`. The table's numbers are checked
+//! against a computation straight from the runs' `eval.csv` files, written here without the
+//! plotting crate.
+
+use mosaud_grid::{Dataset, GridSpec, LocalOptions, Method, Preset, expand, run_local};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+/// (env step, return) of every row of `dir/eval.csv`, by the header's column names.
+fn eval_curve(dir: &Path) -> Vec<(u64, f64)> {
+    let text = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (step, ret) = (col("env_step"), col("return"));
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[step].parse().unwrap(), f[ret].parse().unwrap())
+        })
+        .collect()
+}
+
+/// The return at `step` (every run of the smoke grid evaluates at the same steps).
+fn return_at(curve: &[(u64, f64)], step: u64) -> f64 {
+    curve.iter().find(|(s, _)| *s == step).map(|(_, r)| *r).expect("an evaluation at the compared step")
+}
+
+/// Trapezoidal area under the curve up to `step`, divided by its span: the mean return.
+fn auc(curve: &[(u64, f64)], step: u64) -> f64 {
+    let pts: Vec<_> = curve.iter().filter(|(s, _)| *s <= step).collect();
+    let area: f64 = pts.windows(2).map(|w| (w[1].0 - w[0].0) as f64 * (w[0].1 + w[1].1) / 2.0).sum();
+    area / (pts.last().unwrap().0 - pts[0].0) as f64
+}
+
+/// The leading number of a table cell such as `1.25 [0.50, 2.00]`.
+fn lead(cell: &str) -> f64 {
+    cell.split_whitespace().next().unwrap().parse().unwrap()
+}
+
+#[test]
+fn the_smoke_grid_gives_the_figure_and_a_table_that_matches_the_csvs() {
+    let root = repo_root();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("figure1");
+    let mut spec = GridSpec::new(&out);
+    spec.preset = Preset::Smoke;
+    spec.datasets = Dataset::ALL.to_vec();
+    spec.methods = vec![Method::builtin("supe").unwrap(), Method::builtin("mosaud").unwrap()];
+    spec.seeds = vec![1, 2];
+    spec.share_pretraining = true;
+    spec.config_dir = root.join("configs");
+    let plan = expand(&spec).unwrap();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut opts = LocalOptions::new(env!("CARGO_BIN_EXE_mosaud"), cores.min(2));
+    opts.workdir = root.clone();
+    opts.progress = false;
+    let summary = run_local(&plan, &opts).unwrap();
+    assert!(
+        summary.failed.is_empty() && summary.blocked.is_empty() && summary.left.is_empty(),
+        "{summary:?}; logs in {}",
+        out.join("logs").display()
+    );
+
+    let fig = Command::new(env!("CARGO_BIN_EXE_mosaud"))
+        .args(["figure", "--runs", out.to_str().unwrap()])
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&fig.stdout);
+    assert!(fig.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&fig.stderr));
+    for ext in ["png", "svg", "md"] {
+        let path = out.join(format!("figure1.{ext}"));
+        assert!(std::fs::metadata(&path).is_ok_and(|m| m.len() > 500), "{} missing or tiny", path.display());
+    }
+
+    // The table, row by row, against the CSVs.
+    let md = std::fs::read_to_string(out.join("figure1.md")).unwrap();
+    let mut rows = BTreeMap::new();
+    for line in md.lines().filter(|l| l.starts_with("| kitchen-")) {
+        let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
+        rows.insert((cells[0].to_string(), cells[1].to_string()), cells.iter().map(|c| c.to_string()).collect::<Vec<_>>());
+    }
+    assert_eq!(rows.len(), 6, "one row per dataset and method:\n{md}");
+    for dataset in Dataset::ALL {
+        let curves: BTreeMap<(&str, u64), Vec<(u64, f64)>> = ["supe", "mosaud"]
+            .iter()
+            .flat_map(|m| [1, 2].map(|s| ((*m, s), eval_curve(&out.join(dataset.name()).join(format!("{m}-seed{s}"))))))
+            .collect();
+        let common = curves.values().map(|c| c.last().unwrap().0).min().unwrap();
+        assert_eq!(common, Preset::Smoke.max_env_steps(), "every smoke run finishes");
+        for method in ["supe", "mosaud"] {
+            let row = &rows[&(dataset.name().to_string(), method.to_string())];
+            let runs: Vec<_> = [1, 2].map(|s| &curves[&(method, s)]).to_vec();
+            let mean = |f: &dyn Fn(&[(u64, f64)]) -> f64| runs.iter().map(|c| f(c)).sum::<f64>() / runs.len() as f64;
+            assert_eq!(row[2], "2", "seeds: {row:?}");
+            assert_eq!(row[3], common.to_string(), "compared at: {row:?}");
+            let ret = mean(&|c| return_at(c, common));
+            let area = mean(&|c| auc(c, common));
+            assert!((lead(&row[4]) - ret).abs() <= 0.005 + 1e-9, "return {ret:.4} vs {row:?}");
+            assert!((lead(&row[5]) - area).abs() <= 0.005 + 1e-9, "AUC {area:.4} vs {row:?}");
+            // Env steps to 1 task: the first evaluation with return ≥ 1, over the seeds that got there.
+            let reached: Vec<u64> =
+                runs.iter().filter_map(|c| c.iter().find(|(_, r)| *r >= 1.0).map(|(s, _)| *s)).collect();
+            let expect = if reached.is_empty() {
+                "– (0/2)".to_string()
+            } else {
+                format!("{:.0} ({}/2)", reached.iter().sum::<u64>() as f64 / reached.len() as f64, reached.len())
+            };
+            assert_eq!(row[6], expect, "env steps to 1 task: {row:?}");
+        }
+    }
+}

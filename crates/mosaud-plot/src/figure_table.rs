@@ -1,0 +1,156 @@
+//! The markdown table beside the figure: per dataset and method the seeds found, the return
+//! and the area under the curve at the dataset's common env step (mean over seeds with its
+//! 95% percentile-bootstrap interval), the env steps to reach 1, 2 and 3 tasks, and the last
+//! env step reached; then the missing and the unfinished runs.
+//!
+//! A grid still running has curves of different lengths; comparing each run at its own last
+//! evaluation would compare a run at 40k steps with one at 60k. So the return and the area
+//! are taken at the **common step**: the last env step that every run of the dataset has
+//! reached (a run's value there is its evaluation, or the interpolation between the two
+//! around it). Steps to reach k tasks use each run's whole curve and say how many seeds got
+//! there.
+
+use crate::EvalPoint;
+use crate::bootstrap::{Interval, RESAMPLES, mean_interval, value_at};
+use crate::grid_manifest::MANIFEST_FILE;
+use crate::grid_runs::{DatasetRuns, Gap, GridRuns, MethodRuns};
+use crate::summary::{REACH_TASKS, area_under_curve, steps_to_reach};
+
+/// One row: a method on a dataset.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TableRow {
+    pub dataset: String,
+    pub method: String,
+    pub seeds: usize,
+    /// The dataset's common step.
+    pub compared_at: u64,
+    /// The return at `compared_at`, over the seeds.
+    pub final_return: Option<Interval>,
+    /// [`area_under_curve`] of each run up to `compared_at`, over the seeds (runs with two
+    /// evaluations or more there).
+    pub auc: Option<Interval>,
+    /// Per [`REACH_TASKS`] entry: the mean env steps over the seeds that reached it, and how many did.
+    pub reach: [(Option<f64>, usize); 3],
+    /// The smallest and the largest last env step over the seeds.
+    pub last_env_step: (u64, u64),
+}
+
+/// `run` up to `step`: its evaluations before it and its value at it (interpolated if it
+/// has no evaluation there); empty when `step` is outside the run's span.
+pub fn truncate_at(run: &[EvalPoint], step: u64) -> Vec<EvalPoint> {
+    let Some(ret) = value_at(run, step) else { return Vec::new() };
+    let mut out: Vec<EvalPoint> = run.iter().copied().filter(|p| p.env_step < step).collect();
+    let skill_step = run.iter().find(|p| p.env_step >= step).map_or(0, |p| p.skill_step);
+    out.push(EvalPoint { env_step: step, skill_step, ret });
+    out
+}
+
+/// The row of `method` on a dataset whose common step is `at`.
+pub fn row(dataset: &DatasetRuns, method: &MethodRuns, at: u64) -> TableRow {
+    let curves = method.curves();
+    let finals: Vec<f64> = curves.iter().filter_map(|r| value_at(r, at)).collect();
+    let aucs: Vec<f64> = curves.iter().filter_map(|r| area_under_curve(&truncate_at(r, at))).collect();
+    let reach = REACH_TASKS.map(|k| {
+        let steps: Vec<f64> = curves.iter().filter_map(|r| steps_to_reach(r, k)).map(|s| s as f64).collect();
+        ((!steps.is_empty()).then(|| steps.iter().sum::<f64>() / steps.len() as f64), steps.len())
+    });
+    let lasts = method.runs.iter().map(|r| r.last_env_step());
+    let last_env_step = (lasts.clone().min().unwrap_or(0), lasts.max().unwrap_or(0));
+    TableRow {
+        dataset: dataset.dataset.clone(),
+        method: method.method.clone(),
+        seeds: method.runs.len(),
+        compared_at: at,
+        final_return: mean_interval(&finals),
+        auc: mean_interval(&aucs),
+        reach,
+        last_env_step,
+    }
+}
+
+/// Every row of the grid, in panel and method order.
+pub fn table_rows(grid: &GridRuns) -> Vec<TableRow> {
+    grid.datasets.iter().flat_map(|d| d.methods.iter().map(move |m| row(d, m, d.common_step()))).collect()
+}
+
+/// `1.33 [0.67, 2.00]`, or `–`.
+fn interval_cell(i: Option<Interval>) -> String {
+    i.map_or("–".into(), |i| format!("{:.2} [{:.2}, {:.2}]", i.mean, i.lo, i.hi))
+}
+
+fn gap_lines(gaps: &[Gap]) -> String {
+    if gaps.is_empty() {
+        return "none\n".into();
+    }
+    gaps.iter().map(|g| format!("- {} / {} / seed {}: {}\n", g.dataset, g.method, g.seed, g.why)).collect()
+}
+
+/// The markdown of the table, its explanation and the lists of missing and unfinished runs.
+pub fn figure_table(grid: &GridRuns) -> String {
+    let mut s = format!(
+        "Return and AUC are compared at each dataset's common env step (the last env step that all of \
+         its runs have reached), as mean over seeds [95% percentile-bootstrap interval of that mean, \
+         {RESAMPLES} resamples]. AUC: the area under the eval curve up to that step divided by its span \
+         (the mean return over the run, in tasks). Env steps to k tasks: the first evaluation with a \
+         return of k or more on each run's whole curve, mean over the seeds that reached it (k/n reached).\n\n\
+         | dataset | method | seeds | compared at env step | return (mean [95% CI]) | AUC (mean [95% CI]) \
+         | env steps to 1 task | to 2 tasks | to 3 tasks | last env step |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+    );
+    for r in table_rows(grid) {
+        let reach: Vec<String> = r
+            .reach
+            .iter()
+            .map(|(m, k)| match m {
+                Some(m) => format!("{m:.0} ({k}/{})", r.seeds),
+                None => format!("– (0/{})", r.seeds),
+            })
+            .collect();
+        let last = match r.last_env_step {
+            (lo, hi) if lo == hi => lo.to_string(),
+            (lo, hi) => format!("{lo}–{hi}"),
+        };
+        let cell = |t: &str| t.replace('|', "\\|");
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {last} |\n",
+            cell(&r.dataset),
+            cell(&r.method),
+            r.seeds,
+            r.compared_at,
+            interval_cell(r.final_return),
+            interval_cell(r.auc),
+            reach.join(" | ")
+        ));
+    }
+    let source = if grid.from_manifest {
+        format!("expected from {MANIFEST_FILE}")
+    } else {
+        format!("no {MANIFEST_FILE}: expected every dataset × method × seed found in the folders")
+    };
+    s.push_str(&format!("\n### Missing runs ({source})\n\n{}", gap_lines(&grid.missing)));
+    if grid.from_manifest {
+        s.push_str(&format!("\n### Unfinished runs (partial curves)\n\n{}", gap_lines(&grid.unfinished)));
+    }
+    if !grid.notes.is_empty() {
+        s.push_str("\n### Notes\n\n");
+        for n in &grid.notes {
+            s.push_str(&format!("- {n}\n"));
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn truncation_interpolates_the_end() {
+        let p = |env_step, ret| EvalPoint { env_step, skill_step: env_step / 100, ret };
+        let run = vec![p(0, 0.0), p(1000, 1.0), p(2000, 3.0)];
+        assert_eq!(truncate_at(&run, 1000), vec![p(0, 0.0), p(1000, 1.0)]);
+        let half = truncate_at(&run, 1500);
+        assert_eq!(half.last().map(|q| (q.env_step, q.ret)), Some((1500, 2.0)));
+        assert!(truncate_at(&run, 2500).is_empty());
+    }
+}
