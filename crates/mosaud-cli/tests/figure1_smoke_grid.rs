@@ -13,8 +13,11 @@ fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
 }
 
+/// (env step, return) per evaluation.
+type Curve = Vec<(u64, f64)>;
+
 /// (env step, return) of every row of `dir/eval.csv`, by the header's column names.
-fn eval_curve(dir: &Path) -> Vec<(u64, f64)> {
+fn eval_curve(dir: &Path) -> Curve {
     let text = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
@@ -90,7 +93,7 @@ fn the_smoke_grid_gives_the_figure_and_a_table_that_matches_the_csvs() {
     }
     assert_eq!(rows.len(), 6, "one row per dataset and method:\n{md}");
     for dataset in Dataset::ALL {
-        let curves: BTreeMap<(&str, u64), Vec<(u64, f64)>> = ["supe", "mosaud"]
+        let curves: BTreeMap<(&str, u64), Curve> = ["supe", "mosaud"]
             .iter()
             .flat_map(|m| [1, 2].map(|s| ((*m, s), eval_curve(&out.join(dataset.name()).join(format!("{m}-seed{s}"))))))
             .collect();

@@ -228,7 +228,8 @@ fn a_signal_to_the_batch_shell_is_forwarded_and_the_step_is_recorded_interrupted
     c.arg(&online.script).env("SLURM_ARRAY_TASK_ID", "0").stdout(std::process::Stdio::piped());
     let child = c.spawn().unwrap();
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
-    while !events(g.dir.path()).iter().any(|e| e.start) {
+    // This task's `train` start, not an earlier stage's: then the batch shell waits on it.
+    while !events(g.dir.path()).iter().any(|e| e.start && e.args.starts_with("train")) {
         assert!(std::time::Instant::now() < deadline, "the fake never started");
         std::thread::sleep(std::time::Duration::from_millis(20));
     }

@@ -170,6 +170,12 @@ write_skipped() {
 
 forward_signal() {
     SIGNALLED=$1
+    if [ -z "$CHILD" ]; then
+        # Before the step started: remembered, and the step is not started (see run_step).
+        PENDING=$1
+        echo "$(date '+%F %T') got SIG$1 before $step started"
+        return
+    fi
     echo "$(date '+%F %T') got SIG$1: forwarding it to $step (pid $CHILD)"
     kill -s "$1" "$CHILD" 2>/dev/null
 }
@@ -179,6 +185,11 @@ run_step() {
     cd "$WORKDIR" || { echo "cannot enter $WORKDIR" >&2; exit 1; }
     mkdir -p "$OUT/logs" "$OUT/states" || exit 1
     local log="$OUT/logs/$step.log" code rc detail
+    # Traps first: a signal during the done check or the start (bash defers it while a
+    # foreground command runs, then would carry on) must still stop the task.
+    CHILD="" PENDING="" SIGNALLED=""
+    trap 'forward_signal INT' INT
+    trap 'forward_signal TERM' TERM
     echo "$(date '+%F %T') $STAGE task ${SLURM_ARRAY_TASK_ID:-none}: $step on ${SLURMD_NODENAME:-${HOSTNAME:-?}}"
     CHECK_NOTE="" CHECK_ERROR="" SKIPPED=false STARTED="" FINISHED=""
     "${done_check[@]}"
@@ -196,16 +207,20 @@ run_step() {
     write_state running || { echo "cannot write $OUT/states/$step.json" >&2; exit 1; }
     echo "started $step (${CHECK_NOTE:+resuming }${CHECK_NOTE:-new}); log: $log"
     printf '==== %s start: %s %s %s\n' "$STARTED" "${step_env[*]}" "$MOSAUD" "${argv[*]}" >>"$log"
-    SIGNALLED=""
+    if [ -n "$PENDING" ]; then
+        write_state interrupted "$([ "$PENDING" = INT ] && echo 130 || echo 143)"
+        echo "stopped $step before it started (SIG$PENDING): submit again to run it"
+        [ "$PENDING" = INT ] && exit 130 || exit 143
+    fi
     (
         # Default dispositions for the command (a shell may ignore SIGINT in background jobs).
-        trap - INT QUIT
+        trap - INT QUIT TERM
         export "${step_env[@]}"
         exec "$MOSAUD" "${argv[@]}"
     ) </dev/null >>"$log" 2>&1 &
     CHILD=$!
-    trap 'forward_signal INT' INT
-    trap 'forward_signal TERM' TERM
+    # A signal between the check above and `CHILD=$!` is forwarded now.
+    [ -z "$PENDING" ] || kill -s "$PENDING" "$CHILD" 2>/dev/null
     while :; do
         SIGNALLED=""
         wait "$CHILD"
