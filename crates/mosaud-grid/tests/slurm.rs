@@ -226,6 +226,16 @@ fn a_signal_to_the_batch_shell_is_forwarded_and_the_step_is_recorded_interrupted
     let online = g.stage(Stage::Step(StepKind::Online));
     let mut c = Command::new("bash");
     c.arg(&online.script).env("SLURM_ARRAY_TASK_ID", "0").stdout(std::process::Stdio::piped());
+    // slurmstepd starts batch scripts with default signal dispositions; a test run from a
+    // background job (`nohup … &`) inherits SIGINT ignored, which bash cannot trap.
+    // SAFETY: signal(2) is async-signal-safe, so it may run between fork and exec.
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        c.pre_exec(|| {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            Ok(())
+        });
+    }
     let child = c.spawn().unwrap();
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
     // This task's `train` start, not an earlier stage's: then the batch shell waits on it.
