@@ -89,7 +89,10 @@ fn the_smoke_grid_gives_the_figure_and_a_table_that_matches_the_csvs() {
     let mut rows = BTreeMap::new();
     for line in md.lines().filter(|l| l.starts_with("| kitchen-")) {
         let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
-        rows.insert((cells[0].to_string(), cells[1].to_string()), cells.iter().map(|c| c.to_string()).collect::<Vec<_>>());
+        rows.insert(
+            (cells[0].to_string(), cells[1].to_string()),
+            cells.iter().map(|c| c.to_string()).collect::<Vec<_>>(),
+        );
     }
     assert_eq!(rows.len(), 6, "one row per dataset and method:\n{md}");
     for dataset in Dataset::ALL {
