@@ -24,8 +24,9 @@ const TEXT: f64 = 18.0;
 const TITLE: f64 = 26.0;
 const GRID: RGBColor = RGBColor(225, 225, 225);
 const GREY: RGBColor = RGBColor(100, 100, 100);
-/// Tableau 10: distinct, print- and colour-blind-friendlier than pure RGB.
-const PALETTE: [RGBColor; 10] = [
+/// Tableau 10: distinct, print- and colour-blind-friendlier than pure RGB; every plot of
+/// the crate draws its series in this order.
+pub(crate) const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
