@@ -105,7 +105,7 @@ fn the_smoke_grid_gives_the_figure_and_a_table_that_matches_the_csvs() {
         for method in ["supe", "mosaud"] {
             let row = &rows[&(dataset.name().to_string(), method.to_string())];
             let runs: Vec<_> = [1, 2].map(|s| &curves[&(method, s)]).to_vec();
-            let mean = |f: &dyn Fn(&[(u64, f64)]) -> f64| runs.iter().map(|c| f(c)).sum::<f64>() / runs.len() as f64;
+            let mean = |f: &dyn Fn(&Curve) -> f64| runs.iter().map(|c| f(c)).sum::<f64>() / runs.len() as f64;
             assert_eq!(row[2], "2", "seeds: {row:?}");
             assert_eq!(row[3], common.to_string(), "compared at: {row:?}");
             let ret = mean(&|c| return_at(c, common));
