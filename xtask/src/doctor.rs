@@ -128,6 +128,8 @@ pub fn run(args: &DoctorArgs) -> Result<()> {
         }
     }
 
+    checks.push(headless_rendering());
+
     let ok = checks.iter().all(|c| c.ok);
     if args.json {
         let list: Vec<Value> = checks
@@ -169,6 +171,50 @@ pub fn run(args: &DoctorArgs) -> Result<()> {
     Ok(())
 }
 
+/// The one line that installs what headless rendering needs (`mosaud render`,
+/// `online.video_every`); the same as `mosaud_render::egl::INSTALL`.
+pub const RENDER_INSTALL: &str = "apt-get install -y libegl1 libegl-mesa0 libgl1-mesa-dri";
+
+/// Mesa's software rendering through EGL: glvnd's EGL loader, Mesa's EGL driver and the
+/// software rasteriser. The same files `mosaud_render::egl::check_libraries` loads (this
+/// crate builds before MuJoCo, so it only looks for them).
+fn headless_rendering() -> Check {
+    let triple = format!("{}-linux-gnu", std::env::consts::ARCH);
+    let mut lib_dirs: Vec<PathBuf> =
+        std::env::var_os("LD_LIBRARY_PATH").map(|p| std::env::split_paths(&p).collect()).unwrap_or_default();
+    for d in [format!("/usr/lib/{triple}"), format!("/lib/{triple}"), "/usr/lib64".into(), "/usr/lib".into()] {
+        lib_dirs.push(PathBuf::from(d));
+    }
+    let mut dri_dirs: Vec<PathBuf> =
+        std::env::var_os("LIBGL_DRIVERS_PATH").map(|p| std::env::split_paths(&p).collect()).unwrap_or_default();
+    dri_dirs.extend(lib_dirs.iter().map(|d| d.join("dri")));
+    headless_rendering_in(&lib_dirs, &dri_dirs)
+}
+
+/// [`headless_rendering`] looking in the given library and DRI driver folders.
+fn headless_rendering_in(lib_dirs: &[PathBuf], dri_dirs: &[PathBuf]) -> Check {
+    let wanted = [
+        ("libEGL.so.1", "libegl1", lib_dirs),
+        ("libEGL_mesa.so.0", "libegl-mesa0", lib_dirs),
+        ("swrast_dri.so", "libgl1-mesa-dri", dri_dirs),
+    ];
+    let missing: Vec<String> = wanted
+        .iter()
+        .filter(|(file, _, dirs)| !dirs.iter().any(|d| d.join(file).exists()))
+        .map(|(file, package, _)| format!("{file} (Debian {package})"))
+        .collect();
+    Check {
+        name: "headless render",
+        ok: missing.is_empty(),
+        detail: if missing.is_empty() {
+            "EGL with Mesa's software renderer (libEGL.so.1, libEGL_mesa.so.0, swrast_dri.so)".into()
+        } else {
+            format!("missing {}: `mosaud render` and `online.video_every` cannot draw", missing.join(", "))
+        },
+        fix: Some(RENDER_INSTALL.into()),
+    }
+}
+
 fn env_path(var: &str, default: PathBuf) -> PathBuf {
     std::env::var_os(var).map(PathBuf::from).unwrap_or(default)
 }
@@ -201,4 +247,19 @@ fn run_probe(l: &Layout, profile: &str) -> Result<Value, String> {
     }
     let text = String::from_utf8_lossy(&out.stdout);
     serde_json::from_str(text.trim()).map_err(|e| format!("probe printed no JSON ({e}): {text}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn missing_render_libraries_are_named_with_the_install_line() {
+        let c = headless_rendering_in(&[], &[]);
+        assert!(!c.ok);
+        for name in ["libEGL.so.1 (Debian libegl1)", "libEGL_mesa.so.0", "swrast_dri.so (Debian libgl1-mesa-dri)"] {
+            assert!(c.detail.contains(name), "{}", c.detail);
+        }
+        assert_eq!(c.fix.as_deref(), Some(RENDER_INSTALL));
+    }
 }

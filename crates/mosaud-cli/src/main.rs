@@ -8,6 +8,7 @@ mod dynamics_report;
 mod figure;
 mod plan;
 mod pretrain;
+mod render;
 mod sac;
 mod skills;
 mod subnormal_mode;
@@ -51,6 +52,9 @@ enum Command {
     /// Pretrain the skill model (SUPE/OPAL trajectory VAE) on an offline dataset, with
     /// progress, a metrics CSV and resumable checkpoints.
     Pretrain(pretrain::PretrainArgs),
+    /// Headless videos (GIF, or MP4 with ffmpeg): a dataset episode, a skill replay beside its
+    /// demo, or evaluation episodes of a trained run, with step, skill and task completions.
+    Render(render::RenderArgs),
     /// Skill-model tools: label offline data, benchmark pretraining and labelling.
     Skills(skills::SkillsArgs),
     /// High-level SAC tools: benchmark the ten-critic update.
@@ -82,6 +86,7 @@ fn main() {
         Command::Figure(args) => figure::run(&args),
         Command::Plan(args) => plan::run(&args),
         Command::Pretrain(args) => pretrain::run(&args),
+        Command::Render(args) => render::run(&args),
         Command::Skills(args) => skills::run(&args),
         Command::Sac(args) => sac::run(&args),
         Command::Train(args) => train::run(&args),

@@ -10,9 +10,9 @@
 //! scheduling, and come back in seed order.
 
 use crate::config::KitchenConfig;
-use crate::kitchen::KitchenEnv;
+use crate::kitchen::{KitchenEnv, KitchenInfo};
 use crate::tasks::{KitchenTask, TaskMask};
-use mosaud_base::{Env, EnvError};
+use mosaud_base::{Env, EnvError, Step};
 use mujoco_rs::prelude::MjModel;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -107,11 +107,28 @@ fn run_worker_episode<W: EpisodePolicy>(
 }
 
 /// Runs one episode of `env` from `seed` with a per-step `policy` until it ends.
-pub fn run_episode<P>(env: &mut KitchenEnv, seed: u64, mut policy: P) -> Result<EpisodeResult, EnvError>
+pub fn run_episode<P>(env: &mut KitchenEnv, seed: u64, policy: P) -> Result<EpisodeResult, EnvError>
 where
     P: FnMut(&[f32]) -> Vec<f32>,
 {
+    run_episode_observed(env, seed, policy, |_, _| {})
+}
+
+/// [`run_episode`] that shows `observe` the env (read only) after the reset (`None`) and after
+/// every step (`Some(step)`), e.g. to record the states of a video. The episode is the same
+/// with any observer.
+pub fn run_episode_observed<P, O>(
+    env: &mut KitchenEnv,
+    seed: u64,
+    mut policy: P,
+    mut observe: O,
+) -> Result<EpisodeResult, EnvError>
+where
+    P: FnMut(&[f32]) -> Vec<f32>,
+    O: FnMut(&KitchenEnv, Option<&Step<KitchenInfo>>),
+{
     let mut obs = env.reset(seed)?;
+    observe(env, None);
     let mut result = EpisodeResult {
         seed,
         episode_return: 0.0,
@@ -125,6 +142,7 @@ where
     loop {
         let action = policy(&obs);
         let step = env.step(&action)?;
+        observe(env, Some(&step));
         result.episode_return += f64::from(step.reward);
         result.steps = step.info.step;
         for t in step.info.newly_completed.iter() {

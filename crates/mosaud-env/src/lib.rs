@@ -13,6 +13,7 @@
 //! - [`kitchen`]: [`KitchenEnv`], the [`mosaud_base::Env`] implementation.
 //! - [`skill`]: running a low-level policy for H steps with a fixed skill.
 //! - [`eval`]: evaluation episodes spread over threads, identical to serial.
+//! - [`view`]: the render model (offscreen buffer, the `tasks` camera) for `mosaud-render`.
 //!
 //! Usage (marked `ignore` because doctest binaries cannot find libtorch/MuJoCo through the
 //! workspace run paths; the same code runs as the `usage_example` integration test):
@@ -48,11 +49,13 @@ pub mod layout;
 pub mod model;
 pub mod skill;
 pub mod tasks;
+pub mod view;
 
 pub use assets::{AssetDir, KITCHEN_ASSET_MANIFEST};
 pub use config::{KitchenConfig, RewardMode, TaskSelection};
-pub use eval::{EpisodePolicy, EpisodeResult, EvalOptions, evaluate};
+pub use eval::{EpisodePolicy, EpisodeResult, EvalOptions, evaluate, run_episode_observed};
 pub use kitchen::{KitchenEnv, KitchenInfo};
 pub use model::{KITCHEN_MODEL_XML, load_kitchen_model, load_shared_model, mujoco_version};
 pub use skill::{SkillOutcome, execute_skill};
 pub use tasks::{BONUS_THRESH, KitchenTask, TaskMask, TaskSetName};
+pub use view::{TASKS_CAMERA, ViewOptions, load_view_model};

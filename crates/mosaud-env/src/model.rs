@@ -56,7 +56,7 @@ fn mujoco_log_handler(message: &MjLogMessage) {
     }
 }
 
-fn route_mujoco_messages_to_tracing() {
+pub(crate) fn route_mujoco_messages_to_tracing() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // SAFETY: mujoco-rs asks that no other thread use MuJoCo during this call. Every MuJoCo

@@ -76,6 +76,16 @@ pub struct OnlineConfig {
     /// `planner` (MoSAUD runs only; from `planner_start` on, the actor before).
     #[serde(default)]
     pub eval_policy: EvalPolicy,
+    /// Every this many evaluations (the one at env step 0 included), record the first
+    /// evaluation episode as a GIF into `videos/` and the TensorBoard event file
+    /// (`mosaud-render`: needs EGL, see `cargo xtask doctor`); 0 = off. Training is the same
+    /// either way (may change on resume). Left out of saved configs while 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub video_every: u64,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
 }
 
 /// `online.eval_policy`.
@@ -166,7 +176,7 @@ impl Default for OnlineConfig {
 
 impl ResumeRules for OnlineConfig {
     const MAY_CHANGE_ON_RESUME: &'static [&'static str] =
-        &["max_env_steps", "eval_threads", "checkpoint_every", "log_every", "threads", "out_dir"];
+        &["max_env_steps", "eval_threads", "checkpoint_every", "log_every", "threads", "out_dir", "video_every"];
 }
 
 /// A value out of range, naming the key.

@@ -89,11 +89,11 @@ impl EvalOutcome {
 }
 
 /// (seed, high-level decisions) of each finished episode, filled as episodes end.
-type DecisionLog = Arc<Mutex<Vec<(u64, usize)>>>;
+pub(crate) type DecisionLog = Arc<Mutex<Vec<(u64, usize)>>>;
 
 /// The high level of an evaluation (each worker thread deep-copies it).
 #[derive(Debug, Clone)]
-enum HighLevel {
+pub(crate) enum HighLevel {
     /// The SAC actor's tanh(mean).
     Actor(ActorCopy),
     /// A sample of the VAE prior p(z | s).
@@ -101,17 +101,17 @@ enum HighLevel {
 }
 
 /// One evaluation thread's policy: its own deep copies of the high level and the decoder.
-struct Worker {
-    high: HighLevel,
-    decoder: FrozenGaussianMlp,
-    horizon: usize,
-    high_obs: usize,
-    decoder_obs: usize,
-    log: DecisionLog,
+pub(crate) struct Worker {
+    pub(crate) high: HighLevel,
+    pub(crate) decoder: FrozenGaussianMlp,
+    pub(crate) horizon: usize,
+    pub(crate) high_obs: usize,
+    pub(crate) decoder_obs: usize,
+    pub(crate) log: DecisionLog,
 }
 
 /// The state of one episode: the step, the current skill and the noise streams.
-struct Episode {
+pub(crate) struct Episode {
     seed: u64,
     rng: Xoshiro256,
     prior_rng: Xoshiro256,

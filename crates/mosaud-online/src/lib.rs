@@ -14,6 +14,7 @@
 //! - [`run`]: [`OnlineRun`], the state and one skill step ([`OnlineRun::skill_step`]).
 //! - [`checkpoint`]: checkpoints between episodes and exact resume.
 //! - [`log`]: `metrics.csv` and `eval.csv`.
+//! - [`video`]: evaluation episodes recorded for videos (`online.video_every`, `mosaud render agent`).
 //! - [`train`]: driving a run to its end, stop requests, divergence.
 
 pub mod batches;
@@ -29,6 +30,7 @@ pub mod replay;
 pub mod run;
 pub mod train;
 mod updates;
+pub mod video;
 
 pub use checkpoint::{Provenance, RunCheckpointError, RunMeta};
 pub use config::{EvalPolicy, HighLevelPolicy, OnlineConfig, OnlinePreset};

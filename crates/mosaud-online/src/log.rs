@@ -2,7 +2,8 @@
 //! metric under its namespace), `eval.csv` (one row per evaluation) and the same scalars as
 //! TensorBoard event files in `tensorboard/` (x = env step); wall times go to `perf.csv`. The CSV files are deterministic
 //! (no timings), so a resumed run writes exactly the rows an uninterrupted one does; on
-//! resume their rows after the checkpoint are dropped. TensorBoard files are append-only: a
+//! resume their rows after the checkpoint are dropped (evaluation videos, `online.video_every`,
+//! go into the event file as animated GIF images). TensorBoard files are append-only: a
 //! resumed run starts a new one, and TensorBoard shows the newest value of a repeated step.
 
 use crate::eval::EvalOutcome;
@@ -27,6 +28,8 @@ pub struct RunLog {
     dir: PathBuf,
     /// Unbuffered, so every event is in the file once written (the crate has no flush).
     tensorboard: SummaryWriter<File>,
+    /// The same file (a shared offset), for the image events the crate cannot write.
+    tensorboard_raw: File,
 }
 
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CheckpointError + '_ {
@@ -51,8 +54,10 @@ impl RunLog {
         std::fs::create_dir_all(&tb_dir).map_err(io_err(&tb_dir))?;
         let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_micros());
         let path = tb_dir.join(format!("events.out.tfevents.{stamp}.mosaud"));
-        let tensorboard = File::create(&path).and_then(SummaryWriter::new).map_err(io_err(&path))?;
-        Ok(Self { dir: dir.to_path_buf(), tensorboard })
+        let file = File::create(&path).map_err(io_err(&path))?;
+        let tensorboard_raw = file.try_clone().map_err(io_err(&path))?;
+        let tensorboard = SummaryWriter::new(file).map_err(io_err(&path))?;
+        Ok(Self { dir: dir.to_path_buf(), tensorboard, tensorboard_raw })
     }
 
     fn append(&self, file: &str, text: &str) -> Result<(), CheckpointError> {
@@ -80,6 +85,20 @@ impl RunLog {
             self.tensorboard.write_scalar(k.as_str(), env_step as i64, *v as f32).map_err(io_err(&tb))?;
         }
         Ok(())
+    }
+
+    /// An animated GIF (`width`×`height`) as the TensorBoard image `tag` at `env_step`.
+    pub fn image(
+        &mut self,
+        tag: &str,
+        env_step: u64,
+        width: u32,
+        height: u32,
+        gif: &[u8],
+    ) -> Result<(), CheckpointError> {
+        let record = mosaud_render::tensorboard::image_record(tag, env_step as i64, width, height, gif);
+        let tb = self.dir.join(TENSORBOARD_DIR);
+        self.tensorboard_raw.write_all(&record).map_err(io_err(&tb))
     }
 
     /// One evaluation row (and its metrics in `metrics.csv`), taken at `env_step`.

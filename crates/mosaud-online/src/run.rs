@@ -58,6 +58,8 @@ pub struct StepReport {
     pub eval: Option<EvalOutcome>,
     /// The env step `i` the evaluation was taken at (the step's start).
     pub eval_env_step: u64,
+    /// The evaluation's first episode, recorded (`online.video_every`).
+    pub video: Option<crate::video::RecordedEpisode>,
     /// Wall time of this step's parts (`perf/*_s`; not deterministic, so kept out of
     /// `metrics.csv`).
     pub perf: Metrics,
@@ -240,6 +242,10 @@ impl OnlineRun {
             report.eval = Some(self.evaluate(i)?);
             report.eval_env_step = i;
             lap(&mut report, "eval");
+            if c.video_every > 0 && (i / c.eval_interval).is_multiple_of(c.video_every) {
+                report.video = self.record_evaluation(i, 1, None)?.pop();
+                lap(&mut report, "video_episode");
+            }
         }
         // 9. The dynamics model on the last round's combined batch (target s_{t+H}).
         if let (Some(p), Some(batch)) = (self.planning.as_mut().filter(|p| p.train_dynamics_online), &combined) {

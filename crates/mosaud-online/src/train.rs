@@ -54,6 +54,8 @@ pub enum TrainError {
     Checkpoint(#[from] RunCheckpointError),
     #[error(transparent)]
     Io(#[from] CheckpointError),
+    #[error("`online.video_every` records evaluation videos, but {0}")]
+    Render(#[from] mosaud_render::RenderError),
     #[error(
         "`{metric}` is {value} at skill step {skill_step} (env step {env_step}): the run diverged and was stopped. {checkpoint}"
     )]
@@ -92,6 +94,11 @@ pub fn train(
     // Wall time of each part summed over the log window, and the window's start.
     let mut perf = std::collections::BTreeMap::<String, f64>::new();
     let mut window = (std::time::Instant::now(), run.counters());
+    // Made before the first step, so that a machine that cannot render says so at once.
+    let mut renderer = match run.config().video_every {
+        0 => None,
+        _ => Some(mosaud_render::KitchenRenderer::new(&mosaud_render::RenderOptions::default())?),
+    };
     while !run.finished() {
         let report = run.skill_step()?;
         let c = run.counters();
@@ -131,6 +138,14 @@ pub fn train(
             log.eval(report.eval_env_step, c.skill_step, e)?;
             last_eval_return = Some(e.mean_return);
         }
+        if let (Some(v), Some(r)) = (&report.video, renderer.as_mut()) {
+            let started = std::time::Instant::now();
+            // A video that fails is reported, not fatal: the run goes on.
+            if let Err(e) = write_eval_video(r, run_dir, log, report.eval_env_step, v) {
+                tracing::warn!(target: "mosaud_online", env_step = report.eval_env_step, "evaluation video not written: {e}");
+            }
+            *perf.entry("perf/video_s".into()).or_default() += started.elapsed().as_secs_f64();
+        }
         on_step(&Progress { counters: c, max_env_steps: run.config().max_env_steps, last_eval_return });
         if run.at_episode_boundary() {
             let stopping = stop.load(Ordering::SeqCst);
@@ -145,4 +160,23 @@ pub fn train(
     }
     run.save_checkpoint(&ckpt_dir, provenance)?;
     Ok(Finish::Done)
+}
+
+/// Draws `video` into `videos/eval-<env step>.gif` and the TensorBoard image
+/// `evaluation/video` at `env_step`.
+fn write_eval_video(
+    renderer: &mut mosaud_render::KitchenRenderer,
+    run_dir: &Path,
+    log: &mut RunLog,
+    env_step: u64,
+    video: &crate::video::RecordedEpisode,
+) -> Result<(), String> {
+    let gif = mosaud_render::gif_bytes(renderer, std::slice::from_ref(&video.shots), 1).map_err(|e| e.to_string())?;
+    let path = crate::video::video_path(run_dir, env_step);
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
+    }
+    mosaud_core::atomic::atomic_write(&path, &gif).map_err(|e| e.to_string())?;
+    let o = renderer.options();
+    log.image("evaluation/video", env_step, o.width, o.height, &gif).map_err(|e| e.to_string())
 }
