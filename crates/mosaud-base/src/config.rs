@@ -6,6 +6,10 @@
 //! keys table by table, so a per-dataset file holds only what differs. Each file of the chain
 //! is also parsed on its own, so an unknown key or a wrong type is reported with the file and
 //! line where it is written.
+//!
+//! **Numbers are finite.** TOML has `nan` and `inf`; no config key means them, and several
+//! range checks (`x <= 0.0`, `min >= max`) let a NaN through, so [`load_toml`] refuses any
+//! non-finite float, naming the file and the key.
 
 use crate::error::ConfigError;
 use serde::Serialize;
@@ -24,6 +28,27 @@ pub fn parse_toml<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, Con
         // toml's message already carries the line, the column and the key path.
         message: e.to_string().trim_end().to_string(),
     })
+}
+
+/// The dotted key and value of the first non-finite float in `table` (arrays by index).
+pub fn first_non_finite(table: &toml::Table) -> Option<(String, f64)> {
+    fn walk(v: &toml::Value, path: String) -> Option<(String, f64)> {
+        match v {
+            toml::Value::Float(f) if !f.is_finite() => Some((path, *f)),
+            toml::Value::Table(t) => t.iter().find_map(|(k, x)| walk(x, join(&path, k))),
+            toml::Value::Array(a) => a.iter().enumerate().find_map(|(i, x)| walk(x, format!("{path}[{i}]"))),
+            _ => None,
+        }
+    }
+    fn join(prefix: &str, key: &str) -> String {
+        if prefix.is_empty() { key.to_string() } else { format!("{prefix}.{key}") }
+    }
+    table.iter().find_map(|(k, v)| walk(v, k.clone()))
+}
+
+/// The message for a non-finite config value.
+pub fn non_finite_message(value: f64) -> String {
+    format!("is {value}: every number in a config must be finite (TOML's nan and inf are refused)")
 }
 
 /// Reads a TOML config file into `T`, resolving `extends` chains.
@@ -54,6 +79,9 @@ fn load_table<T: DeserializeOwned>(path: &Path, chain: &mut Vec<PathBuf>) -> Res
     let text =
         std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
     let mut table: toml::Table = parse_toml(path, &text)?;
+    if let Some((field, value)) = first_non_finite(&table) {
+        return Err(ConfigError::Invalid { path: path.to_path_buf(), field, message: non_finite_message(value) });
+    }
     let base = match table.remove(EXTENDS_KEY) {
         None => None,
         Some(toml::Value::String(rel)) => Some(path.parent().unwrap_or(Path::new("")).join(rel)),
@@ -66,12 +94,15 @@ fn load_table<T: DeserializeOwned>(path: &Path, chain: &mut Vec<PathBuf>) -> Res
         }
     };
     // The file alone must be a valid (partial) config: this names its own unknown keys.
-    let _: T = T::deserialize(toml::Value::Table(table.clone())).map_err(|_| {
-        // Re-parse the text for toml's located message (line, column, key).
+    let _: T = T::deserialize(toml::Value::Table(table.clone())).map_err(|unlocated| {
+        // Re-parse the text for toml's located message (line, column, key); should that parse
+        // succeed after all, the unlocated message still says what is wrong.
         let own = strip_extends(&text);
         match parse_toml::<T>(path, &own) {
             Err(e) => e,
-            Ok(_) => ConfigError::Parse { path: path.to_path_buf(), message: "invalid config".into() },
+            Ok(_) => {
+                ConfigError::Parse { path: path.to_path_buf(), message: unlocated.to_string().trim_end().to_string() }
+            }
         }
     })?;
     let Some(base) = base else { return Ok(table) };
@@ -87,11 +118,16 @@ fn load_table<T: DeserializeOwned>(path: &Path, chain: &mut Vec<PathBuf>) -> Res
     Ok(merged)
 }
 
-/// The text without its `extends = …` line(s), with the line count kept so toml's line
-/// numbers still point into the file.
+/// The text without its top-level `extends = …` line(s) (those before the first table
+/// header: an `extends` inside a table is a key of that table, and an unknown one), with the
+/// line count kept so toml's line numbers still point into the file.
 fn strip_extends(text: &str) -> String {
+    let mut top = true;
     text.lines()
-        .map(|l| if l.trim_start().starts_with(EXTENDS_KEY) && l.contains('=') { "" } else { l })
+        .map(|l| {
+            top &= !l.trim_start().starts_with('[');
+            if top && l.trim_start().starts_with(EXTENDS_KEY) && l.contains('=') { "" } else { l }
+        })
         .collect::<Vec<_>>()
         .join("\n")
 }
@@ -216,6 +252,32 @@ mod tests {
         std::fs::write(&child, "extends = 3\n").unwrap();
         let e = load_toml::<Demo>(&child).unwrap_err().to_string();
         assert!(e.contains("`extends`") && e.contains("in quotes"), "{e}");
+        // An `extends` inside a table is that table's (unknown) key, named with its line; it
+        // once gave a bare "invalid config" (found by fuzzing).
+        std::fs::write(&base, "steps = 5\n").unwrap();
+        std::fs::write(&child, "extends = \"base.toml\"\n[inner]\na = 1\nextends = \"base.toml\"\n").unwrap();
+        let e = load_toml::<Demo>(&child).unwrap_err().to_string();
+        assert!(e.contains("child.toml") && e.contains("line 4") && e.contains("extends"), "{e}");
+    }
+
+    #[test]
+    fn non_finite_numbers_are_refused_naming_file_and_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let base = dir.path().join("base.toml");
+        let child = dir.path().join("child.toml");
+        std::fs::write(&base, "steps = 5\n[inner]\na = 1\n").unwrap();
+        for (text, key, shown) in [
+            ("[inner]\nx = nan\n", "inner.x", "NaN"),
+            ("w = [1.0, -inf]\n", "w[1]", "-inf"),
+            ("z = +inf\n", "z", "inf"),
+        ] {
+            std::fs::write(&child, format!("extends = \"base.toml\"\n{text}")).unwrap();
+            // The non-finite check comes before the struct's, so even an unknown key is named for it.
+            let e = load_toml::<Demo>(&child).unwrap_err().to_string();
+            assert!(e.contains("child.toml") && e.contains(&format!("`{key}`")) && e.contains(shown), "{text}: {e}");
+        }
+        let t: toml::Table = toml::from_str("a = 1.5\n[b]\nc = [2.0, 3]").unwrap();
+        assert_eq!(first_non_finite(&t), None);
     }
 
     #[test]

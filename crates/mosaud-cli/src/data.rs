@@ -4,7 +4,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use mosaud_data::{WriteOptions, read_dataset, write_d4rl};
+use mosaud_data::{ReadOptions, Semantics, WriteOptions, read_dataset_with, write_d4rl};
 use mosaud_env::{TaskSetName, load_shared_model};
 use mosaud_scripted::generate::{EndMarker, GenerateSpec, GenerationReport, generate};
 use mosaud_scripted::stats::DatasetStats;
@@ -54,6 +54,10 @@ pub struct StatsArgs {
     /// Also draw episode lengths and per-task completions into this PNG.
     #[arg(long)]
     plot: Option<PathBuf>,
+    /// Report a file even when more than 0.1 % of its rows hold implausible values (actions
+    /// outside [-1, 1], observations outside the joint ranges); they are listed either way.
+    #[arg(long)]
+    allow_implausible: bool,
 }
 
 pub fn run(args: &DataArgs) -> Result<()> {
@@ -147,12 +151,17 @@ fn print_report(r: &GenerationReport) {
 }
 
 fn run_stats(a: &StatsArgs) -> Result<()> {
-    let loaded = read_dataset(&a.path)?;
+    let options = if a.allow_implausible { ReadOptions::allow_implausible() } else { ReadOptions::default() };
+    let loaded = read_dataset_with(&a.path, &options)?;
     let stats = DatasetStats::of(&loaded.dataset);
     print!("{stats}");
     if !loaded.meta.generator.is_empty() {
         println!("generator {}  seed {:?}  layout {:?}", loaded.meta.generator, loaded.meta.seed, loaded.layout);
     }
+    if loaded.semantics != Semantics::D4rl {
+        println!("source: {}", loaded.semantics.describe());
+    }
+    println!("plausibility: {}", loaded.plausibility.summary());
     if let Some(png) = &a.plot {
         mosaud_scripted::plot::draw(&stats, png)?;
         println!("plot written to {}", png.display());

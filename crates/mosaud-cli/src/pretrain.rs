@@ -1,11 +1,14 @@
 //! `mosaud pretrain`: offline skill pretraining (the SUPE/OPAL VAE) with a progress bar,
-//! a metrics CSV, and resumable checkpoints in `pretrain.out_dir`.
+//! a metrics CSV, and resumable checkpoints in `pretrain.out_dir`. SIGINT/SIGTERM stop it at
+//! the next checkpoint step (exit 130/143), where a resume continues bit for bit.
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use mosaud_config::MosaudConfig;
 use mosaud_skills::{Preset, Pretrainer};
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Named run sizes (they override `pretrain.steps`, `batch_size`, `log_every`,
 /// `checkpoint_every`).
@@ -64,13 +67,34 @@ pub fn run(args: &PretrainArgs) -> Result<()> {
     if let Some(s) = args.steps {
         p.steps = s;
     }
-    run_pretraining(&cfg, &args.config.display().to_string())?;
+    // As in `mosaud train`: a first SIGINT/SIGTERM asks for a stop at the next checkpoint
+    // step, a second one ends the process at once (the last checkpoint stays as it is).
+    let (interrupt, terminate) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
+    for (signal, flag, code) in
+        [(signal_hook::consts::SIGINT, &interrupt, 130), (signal_hook::consts::SIGTERM, &terminate, 143)]
+    {
+        signal_hook::flag::register_conditional_shutdown(signal, code, flag.clone())?;
+        signal_hook::flag::register(signal, flag.clone())?;
+    }
+    let stop = || interrupt.load(Ordering::SeqCst) || terminate.load(Ordering::SeqCst);
+    let (_, stopped) = pretrain_until(&cfg, &args.config.display().to_string(), &stop)?;
+    if stopped {
+        std::process::exit(if terminate.load(Ordering::SeqCst) { 143 } else { 130 });
+    }
     Ok(())
 }
 
 /// Pretrains (or resumes pretraining) as `cfg` says, with a progress bar; returns the
-/// checkpoint folder. `source` names where the config came from, for messages.
+/// checkpoint folder. `source` names where the config came from, for messages. Signals keep
+/// their default action here (`train` and `dynamics pretrain` call it before their own
+/// handlers); a kill loses at most the steps since the last checkpoint.
 pub fn run_pretraining(cfg: &MosaudConfig, source: &str) -> Result<PathBuf> {
+    Ok(pretrain_until(cfg, source, &|| false)?.0)
+}
+
+/// [`run_pretraining`] that stops at the first checkpoint step after `stop()` turns true;
+/// returns the checkpoint folder and whether it stopped before `pretrain.steps`.
+fn pretrain_until(cfg: &MosaudConfig, source: &str, stop: &dyn Fn() -> bool) -> Result<(PathBuf, bool)> {
     let ctx = |field: &str| format!("config {source}: {field}");
     cfg.skills.validate().map_err(anyhow::Error::from).with_context(|| ctx("[skills]"))?;
     cfg.pretrain.validate().map_err(anyhow::Error::from).with_context(|| ctx("[pretrain]"))?;
@@ -108,32 +132,53 @@ pub fn run_pretraining(cfg: &MosaudConfig, source: &str) -> Result<PathBuf> {
     );
     bar.set_position(run.step());
     bar.reset_eta();
-    let rows = run.run(None, &mut |step, row| {
-        bar.set_position(step);
-        if let Some(r) = row {
-            bar.set_message(format!("val nll {:.3} kl {:.3}", r.val_nll, r.val_kl));
+    // Run from checkpoint step to checkpoint step (the same steps, rows and checkpoints as
+    // one call), so that a stop lands where a resume is exact: the RNG streams are reseeded
+    // from (seed, step) only at multiples of `checkpoint_every`.
+    let every = cfg.pretrain.checkpoint_every;
+    let mut last = None;
+    let mut stopped = false;
+    while run.step() < cfg.pretrain.steps {
+        if stop() {
+            bar.println(format!("stopped at the checkpoint of step {} (run the same command to continue)", run.step()));
+            stopped = true;
+            break;
         }
-    });
+        let next = (run.step() / every + 1) * every;
+        let rows = run.run(Some(next), &mut |step, row| {
+            bar.set_position(step);
+            if let Some(r) = row {
+                bar.set_message(format!("val nll {:.3} kl {:.3}", r.val_nll, r.val_kl));
+            }
+            if stop() && !step.is_multiple_of(every) {
+                bar.set_message("stop requested: finishing up to the next checkpoint");
+            }
+        });
+        last = rows.inspect_err(|_| bar.abandon())?.pop().or(last);
+    }
     bar.finish();
-    let rows = rows?;
-    if let Some(r) = rows.last() {
+    if let Some(r) = last.filter(|_| !stopped) {
         tracing::info!(step = r.step, val_nll = r.val_nll, val_kl = r.val_kl, "pretraining done");
     }
     let dir = cfg.pretrain.out_dir.join(mosaud_skills::trainer::CHECKPOINT_DIR);
     println!("{}", dir.display());
-    Ok(dir)
+    Ok((dir, stopped))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mosaud_skills::synthetic::{SyntheticSpec, synthetic_dataset};
+    use mosaud_skills::synthetic::{SyntheticSpec, synthetic_dataset, within_kitchen_ranges};
 
     #[test]
     fn smoke_preset_trains_from_a_file_and_resumes_as_a_no_op() {
         let dir = tempfile::tempdir().unwrap();
         let data = dir.path().join("synthetic.hdf5");
-        let ds = synthetic_dataset(&SyntheticSpec { episodes: 6, episode_len: 40, ..Default::default() });
+        let ds = within_kitchen_ranges(&synthetic_dataset(&SyntheticSpec {
+            episodes: 6,
+            episode_len: 40,
+            ..Default::default()
+        }));
         mosaud_data::write_d4rl(&data, &ds, &Default::default(), &Default::default()).unwrap();
         let config = dir.path().join("run.toml");
         let out = dir.path().join("out");

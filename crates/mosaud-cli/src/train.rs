@@ -126,6 +126,7 @@ pub fn prepare_skills(cfg: &MosaudConfig, source: &str) -> Result<PreparedSkills
 pub fn run(args: &TrainArgs) -> Result<()> {
     let cfg = resolve(args)?;
     let source = args.config.display().to_string();
+    cfg.skills.validate().with_context(|| format!("config {source}"))?;
     cfg.sac.validate().with_context(|| format!("config {source}"))?;
     cfg.explore.validate().with_context(|| format!("config {source}"))?;
     cfg.online.validate(cfg.skills.horizon).with_context(|| format!("config {source}"))?;

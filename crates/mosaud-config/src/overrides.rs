@@ -35,7 +35,13 @@ pub fn apply_sets(config: &MosaudConfig, sets: &[String]) -> Result<MosaudConfig
                 .as_table_mut()
                 .ok_or_else(|| invalid(set, format!("`{}` is a value, not a section", path[..=depth].join("."))))?;
         }
-        node.insert(path[path.len() - 1].to_string(), parse_value(value.trim()));
+        let parsed = parse_value(value.trim());
+        let mut one = toml::Table::new();
+        one.insert("v".into(), parsed.clone());
+        if let Some((_, v)) = mosaud_base::config::first_non_finite(&one) {
+            return Err(invalid(set, format!("`{key}` {}", mosaud_base::config::non_finite_message(v))));
+        }
+        node.insert(path[path.len() - 1].to_string(), parsed);
         // Check each override alone, so the message names it.
         toml::Value::Table(table.clone())
             .try_into::<MosaudConfig>()
@@ -61,6 +67,8 @@ mod tests {
             ("online.seed", vec!["KEY=VALUE"]),
             ("sac.tau=fast", vec!["sac.tau"]),
             ("online.seed.x=1", vec!["online.seed", "not a section"]),
+            ("sac.tau=nan", vec!["sac.tau", "finite"]),
+            ("sac.actor_hidden=[256, inf]", vec!["sac.actor_hidden", "finite"]),
         ] {
             let e = apply_sets(&c, &[bad.to_string()]).unwrap_err().to_string();
             assert!(words.iter().all(|w| e.contains(w)), "{bad}: {e}");

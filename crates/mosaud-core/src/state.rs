@@ -41,6 +41,29 @@ pub struct StateReader {
     tensors: HashMap<String, Tensor>,
 }
 
+/// Checks the format-version tensor of the checkpoint file `path` (absent: version 1): one
+/// integer, at most [`FORMAT_VERSION`]. Anything else in a file from elsewhere is an error
+/// naming it, not a panic of libtorch's `item()`.
+pub fn check_format_version(path: &Path, tensor: Option<&Tensor>) -> Result<i64, CheckpointError> {
+    let Some(t) = tensor else { return Ok(1) };
+    let integral = matches!(t.kind(), Kind::Int64 | Kind::Int | Kind::Int16 | Kind::Int8 | Kind::Uint8);
+    if t.numel() != 1 || !integral {
+        return Err(CheckpointError::Format {
+            path: path.to_path_buf(),
+            detail: format!(
+                "tensor `{FORMAT_TENSOR}` must hold one integer, it is {:?} of shape {:?}",
+                t.kind(),
+                t.size()
+            ),
+        });
+    }
+    let found = t.to_kind(Kind::Int64).reshape([1]).int64_value(&[0]);
+    if found > FORMAT_VERSION {
+        return Err(CheckpointError::Version { path: path.to_path_buf(), found, supported: FORMAT_VERSION });
+    }
+    Ok(found)
+}
+
 impl StateReader {
     /// Tensors already in memory, attributed to `path` in error messages.
     pub fn new(path: &Path, tensors: Vec<(String, Tensor)>) -> Self {
@@ -49,15 +72,9 @@ impl StateReader {
 
     /// Reads a safetensors file, checking its format version.
     pub fn open(path: &Path) -> Result<Self, CheckpointError> {
-        let reader = Self::new(path, load_tensors(path)?);
-        let found = match reader.tensors.get(FORMAT_TENSOR) {
-            Some(t) => t.to_kind(Kind::Int64).int64_value(&[]),
-            None => 1,
-        };
-        if found > FORMAT_VERSION {
-            return Err(CheckpointError::Version { path: path.to_path_buf(), found, supported: FORMAT_VERSION });
-        }
-        Ok(reader)
+        let tensors = load_tensors(path)?;
+        check_format_version(path, tensors.iter().find(|(n, _)| n == FORMAT_TENSOR).map(|(_, t)| t))?;
+        Ok(Self::new(path, tensors))
     }
 
     /// Every tensor, sorted by name (prefix ignored).
@@ -271,5 +288,11 @@ mod tests {
         crate::checkpoint::save_tensors(&p, &newer).unwrap();
         let e = StateReader::open(&p).err().unwrap().to_string();
         assert!(e.contains("format version 2"), "{e}");
+        // A version that is not one integer (a file from elsewhere) is named, not a panic.
+        for bad in [Tensor::from_slice(&[1i64, 1, 1]), Tensor::from(1.5f32)] {
+            crate::checkpoint::save_tensors(&p, &[(FORMAT_TENSOR.to_string(), bad)]).unwrap();
+            let e = StateReader::open(&p).err().unwrap().to_string();
+            assert!(e.contains("s.safetensors") && e.contains("must hold one integer"), "{e}");
+        }
     }
 }

@@ -192,6 +192,6 @@ pub(crate) fn read_flat(h5: &H5File) -> Result<(Dataset, FileLayout, FileMeta), 
     };
     let name = path.display().to_string();
     let data = Dataset::new(name, observations, actions, rewards, terminals, timeouts, episode_ends)
-        .map_err(|source| DataFileError::Invalid { path: path.clone(), source })?;
+        .map_err(|problem| DataFileError::Invalid { path: path.clone(), problem })?;
     Ok((data, layout, meta))
 }

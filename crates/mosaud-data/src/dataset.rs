@@ -6,12 +6,25 @@ pub use mosaud_base::kitchen_dims::{ACTION_DIM, AGENT_OBS_DIM, FULL_OBS_DIM};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
-    #[error("dataset `{name}`: field `{field}` has {got} values, expected {expected} ({rows} rows × {width})")]
+    #[error("dataset `{name}`: {}", self.detail())]
     Length { name: String, field: &'static str, got: usize, expected: usize, rows: usize, width: usize },
-    #[error("dataset `{name}`: field `{field}` row {row} holds a non-finite value")]
+    #[error("dataset `{name}`: {}", self.detail())]
     NonFinite { name: String, field: &'static str, row: usize },
-    #[error("dataset `{name}`: episode boundaries are invalid: {detail}")]
+    #[error("dataset `{name}`: {}", self.detail())]
     Episodes { name: String, detail: String },
+}
+
+impl DatasetError {
+    /// The problem without the dataset's name (for messages that already name the file).
+    pub fn detail(&self) -> String {
+        match self {
+            Self::Length { field, got, expected, rows, width, .. } => {
+                format!("field `{field}` has {got} values, expected {expected} ({rows} rows × {width})")
+            }
+            Self::NonFinite { field, row, .. } => format!("field `{field}` row {row} holds a non-finite value"),
+            Self::Episodes { detail, .. } => format!("episode boundaries are invalid: {detail}"),
+        }
+    }
 }
 
 /// Offline trajectories, row-major, with episode boundaries.

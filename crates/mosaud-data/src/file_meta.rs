@@ -49,3 +49,29 @@ impl Default for WriteOptions {
         Self { write_timeouts: false, gzip_level: Some(4) }
     }
 }
+
+/// How a file's values were produced: what its rewards and observation noise mean.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Semantics {
+    /// D4RL's kitchen (`kitchen-env.md` §4, §8): rewards on the noisy 60-d observation,
+    /// observation noise ±0.01 on the robot. Our files, D4RL's, and flat Minari files.
+    #[default]
+    D4rl,
+    /// gymnasium-robotics FrankaKitchen-v1 (`kitchen-env.md` §10), as in Minari's
+    /// D4RL/kitchen v2 files: rewards on the **true** qpos (each task paid once by default),
+    /// much smaller observation noise (robot ±0.001, objects ≤ 5e-5); the file's observations
+    /// were mapped to the 60-d layout (robot qpos, object qpos, goal block from `desired_goal`).
+    GymnasiumRobotics,
+}
+
+impl Semantics {
+    /// One line for reports.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::D4rl => "D4RL kitchen semantics (rewards on the noisy observation)",
+            Self::GymnasiumRobotics => {
+                "gymnasium-robotics FrankaKitchen-v1 semantics (Minari dict observations): rewards were computed on the true qpos, observation noise is smaller than D4RL's (robot ±0.001, objects ≤ 5e-5); rows were mapped to the 60-d layout (robot qpos, object qpos, goal block from `desired_goal`)"
+            }
+        }
+    }
+}

@@ -1,9 +1,19 @@
 //! HDF5 dataset files: round trips, interoperability with h5py (the project venv's), the
 //! D4RL and Minari layouts written by h5py, and every kind of bad input.
 
-use mosaud_data::{ACTION_DIM, Dataset, FULL_OBS_DIM, FileLayout, FileMeta, WriteOptions, read_dataset, write_d4rl};
+use mosaud_data::{
+    ACTION_DIM, DataFileError, Dataset, FULL_OBS_DIM, FileLayout, FileMeta, LoadedFile, ReadOptions, WriteOptions,
+    write_d4rl,
+};
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+/// The synthetic rows here are not kitchen states (arbitrary values in every column), so they
+/// are read with implausible rows accepted; `fuzz_reader.rs` and `plausibility.rs` test the
+/// refusal.
+fn read_dataset(path: &Path) -> Result<LoadedFile, DataFileError> {
+    mosaud_data::read_dataset_with(path, &ReadOptions::allow_implausible())
+}
 
 fn python() -> PathBuf {
     let venv =
@@ -306,8 +316,9 @@ fn minari_files_drop_the_trailing_observation_and_keep_episode_order() {
         e.contains("`episode_10/observations` has 3 rows, expected 4") && e.contains(&path.display().to_string()),
         "{e}"
     );
+    // Dict observations (Minari's D4RL/kitchen v2) without their `desired_goal` group.
     let e = read_dataset(&minari_file(dir.path(), "dict")).unwrap_err().to_string();
-    assert!(e.contains("`episode_0/observations` is a group"), "{e}");
+    assert!(e.contains("`episode_0/observations/desired_goal` is missing"), "{e}");
 }
 
 #[test]

@@ -202,6 +202,10 @@ impl OnlineConfig {
             Err(InvalidOnlineConfig { key, value: value.to_string(), why })
         };
         let h = horizon as u64;
+        if h == 0 {
+            let why = "must be multiples of the skill horizon, and `skills.horizon` is 0 (it must be at least 1)";
+            return bad("start_training / rnd_start / planner_start / eval_interval", &"…", why.into());
+        }
         if self.batch_size == 0 || self.utd_ratio == 0 || self.updates_per_step == 0 {
             return bad("batch_size / utd_ratio / updates_per_step", &"0", "must be at least 1".into());
         }
@@ -291,5 +295,7 @@ mod tests {
         assert!(e.contains("online.planner"), "{e}");
         let e = OnlineConfig { eval_policy: EvalPolicy::Planner, ..c }.validate(4).unwrap_err().to_string();
         assert!(e.contains("online.eval_policy") && e.contains("online.planner"), "{e}");
+        let e = OnlineConfig::default().validate(0).unwrap_err().to_string();
+        assert!(e.contains("`skills.horizon` is 0"), "{e}");
     }
 }

@@ -161,6 +161,12 @@ impl Default for LabelConfig {
     }
 }
 
+/// Largest `skills.head_init_scale`. Building the model draws the heads' init from
+/// ±sqrt(3 · scale / fan) in f32, which libtorch refuses (a panic) past f32's range (scale ≈
+/// 1e76); a loaded checkpoint's weights replace the init, but the model is built first. The
+/// reference is 0.01.
+pub const MAX_HEAD_INIT_SCALE: f64 = 1e30;
+
 /// A config value out of range: `field` is the full key path (e.g. `skills.horizon`).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("`{field}`: {message}")]
@@ -229,6 +235,12 @@ impl SkillsConfig {
         }
         if !self.head_init_scale.is_finite() || self.head_init_scale <= 0.0 {
             return Err(invalid("skills.head_init_scale", "must be > 0"));
+        }
+        if self.head_init_scale > MAX_HEAD_INIT_SCALE {
+            return Err(invalid(
+                "skills.head_init_scale",
+                format!("must be at most {MAX_HEAD_INIT_SCALE:e}: larger cannot initialise f32 weights"),
+            ));
         }
         if !(0.0..=1.0).contains(&self.labels.discount) {
             return Err(invalid("skills.labels.discount", "must lie in [0, 1]"));

@@ -6,7 +6,8 @@
 //! is what the VAE must discover, and chunks near a code switch are harder.
 
 use mosaud_core::rng::{RandomStream, Xoshiro256};
-use mosaud_data::{ACTION_DIM, Dataset, FULL_OBS_DIM};
+use mosaud_data::plausibility::{MAX_REWARD, QPOS_RANGES};
+use mosaud_data::{ACTION_DIM, AGENT_OBS_DIM, Dataset, FULL_OBS_DIM};
 
 /// Shape of a synthetic dataset.
 #[derive(Debug, Clone, PartialEq)]
@@ -70,4 +71,38 @@ pub fn synthetic_dataset(spec: &SyntheticSpec) -> Dataset {
     }
     Dataset::new("synthetic", obs, act, rew, vec![false; n], timeouts, ends)
         .expect("synthetic data is valid by construction")
+}
+
+/// `ds` moved into the kitchen's physical ranges, for tests that write a synthetic dataset to
+/// a file and read it back: the reader refuses files whose rows no kitchen episode can produce
+/// ([`mosaud_data::plausibility`]). Each qpos column (0–29) is mapped affinely to its joint's
+/// range (the centre plus a quarter of the half-width per unit, clamped inside), so actions
+/// stay as predictable from (state, latent) as before; rewards are capped at the seven tasks.
+pub fn within_kitchen_ranges(ds: &Dataset) -> Dataset {
+    let mut out = ds.clone();
+    for row in out.observations.chunks_exact_mut(FULL_OBS_DIM) {
+        for (v, &(lo, hi)) in row[..AGENT_OBS_DIM].iter_mut().zip(QPOS_RANGES.iter()) {
+            let (centre, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+            *v = (centre + 0.25 * half * *v).clamp(lo, hi);
+        }
+    }
+    for r in out.rewards.iter_mut() {
+        *r = r.min(MAX_REWARD);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_kitchen_range_copy_passes_the_plausibility_check() {
+        let ds = synthetic_dataset(&SyntheticSpec { episodes: 6, episode_len: 40, ..Default::default() });
+        assert!(!mosaud_data::plausibility::check(&ds).is_clean(), "the raw data is not kitchen-like");
+        let moved = within_kitchen_ranges(&ds);
+        let report = mosaud_data::plausibility::check(&moved);
+        assert!(report.is_clean(), "{}", report.summary());
+        assert_eq!((moved.actions, moved.episode_ends), (ds.actions, ds.episode_ends));
+    }
 }
