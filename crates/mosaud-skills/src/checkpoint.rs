@@ -200,7 +200,11 @@ fn check_model_tensors(
 ) -> Result<(), SkillCheckpointError> {
     let invalid = |detail: String| SkillCheckpointError::Invalid { path: path.to_path_buf(), detail };
     let mut held = 0u64;
-    for (name, t) in tensors.iter().filter(|(n, _)| n.starts_with(prefix)) {
+    // In name order: the loaded list's order is the file reader's (a hash map), and a file
+    // with two faults must always be named by the same one.
+    let mut under: Vec<&(String, Tensor)> = tensors.iter().filter(|(n, _)| n.starts_with(prefix)).collect();
+    under.sort_by(|a, b| a.0.cmp(&b.0));
+    for (name, t) in under {
         if t.kind() != Kind::Float {
             return Err(invalid(format!("tensor `{name}` is stored as {:?}, the model's weights are f32", t.kind())));
         }
