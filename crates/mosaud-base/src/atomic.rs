@@ -36,7 +36,8 @@ pub fn sync_parent(path: &Path) {
 /// Creates `path`'s parent folder if needed.
 pub fn create_parent(path: &Path) -> Result<(), CheckpointError> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        fs::create_dir_all(dir).map_err(|source| CheckpointError::Write { path: path.to_path_buf(), source })?;
+        fs::create_dir_all(dir)
+            .map_err(|source| CheckpointError::Write { path: path.to_path_buf(), reason: source })?;
     }
     Ok(())
 }
@@ -50,7 +51,7 @@ pub fn atomic_write_via(path: &Path, write: impl FnOnce(&Path) -> io::Result<()>
     let result = write(&tmp).and_then(|_| File::open(&tmp)?.sync_all()).and_then(|_| fs::rename(&tmp, path));
     if let Err(source) = result {
         let _ = fs::remove_file(&tmp);
-        return Err(CheckpointError::Write { path: path.to_path_buf(), source });
+        return Err(CheckpointError::Write { path: path.to_path_buf(), reason: source });
     }
     sync_parent(path);
     Ok(())

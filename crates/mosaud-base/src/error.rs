@@ -39,10 +39,12 @@ pub enum ConfigError {
 /// Errors of checkpoint I/O; `Display` names the file.
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
-    #[error("cannot write {path}: {source}")]
-    Write { path: PathBuf, source: std::io::Error },
-    #[error("cannot read {path}: {source}")]
-    Read { path: PathBuf, source: std::io::Error },
+    // The OS's reason is in the message and not marked as the error's source, so that a
+    // report of the whole chain (`{:#}`) says it once.
+    #[error("cannot write {path}: {reason}")]
+    Write { path: PathBuf, reason: std::io::Error },
+    #[error("cannot read {path}: {reason}")]
+    Read { path: PathBuf, reason: std::io::Error },
     #[error("checkpoint {path}: {detail}")]
     Format { path: PathBuf, detail: String },
     #[error("checkpoint {path} is missing tensor `{name}`; it was written by another model or version")]

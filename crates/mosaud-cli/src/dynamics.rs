@@ -74,6 +74,8 @@ pub fn smoke_schedule(cfg: &mut MosaudConfig) {
 /// [`dynamics_dir`]; returns the trained model.
 pub fn pretrain_offline_dynamics(cfg: &MosaudConfig, prepared: &PreparedSkills) -> Result<ResidualDynamics> {
     let PreparedSkills { vae, provenance, dataset, offline } = prepared;
+    let dir = dynamics_dir(cfg);
+    let _lock = mosaud_core::dir_lock::DirLock::acquire(&dir, "mosaud dynamics pretrain")?;
     // The episode of every labelled chunk (row i of the labels starts at `starts[i]`).
     let starts = mosaud_skills::labels::label_starts(dataset, vae.config());
     let episodes = dataset.episodes();
@@ -107,7 +109,6 @@ pub fn pretrain_offline_dynamics(cfg: &MosaudConfig, prepared: &PreparedSkills) 
         bar.set_message(format!("held-out MSE {:.3e} (best {:.3e})", e.val_mse, e.best_val_mse));
     })?;
     bar.finish();
-    let dir = dynamics_dir(cfg);
     save_checkpoint(&dir, &model, &report, &provenance.skills_weights_sha256)?;
     println!(
         "dynamics: held-out MSE {:.4e} at step {} (copy-the-state baseline {:.4e}, untrained {:.4e}){}",

@@ -50,7 +50,8 @@ enum Command {
     /// Planner tools: benchmark a plan call against the model calls it is made of.
     Plan(plan::PlanArgs),
     /// Pretrain the skill model (SUPE/OPAL trajectory VAE) on an offline dataset, with
-    /// progress, a metrics CSV and resumable checkpoints.
+    /// progress, a metrics CSV and resumable checkpoints; SIGINT/SIGTERM stop it at the next
+    /// checkpoint step (exit 130/143).
     Pretrain(pretrain::PretrainArgs),
     /// Headless videos (GIF, or MP4 with ffmpeg): a dataset episode, a skill replay beside its
     /// demo, or evaluation episodes of a trained run, with step, skill and task completions.

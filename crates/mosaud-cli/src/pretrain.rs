@@ -112,6 +112,8 @@ fn pretrain_until(cfg: &MosaudConfig, source: &str, stop: &dyn Fn() -> bool) -> 
     let ds = loaded.dataset;
     tracing::info!(dataset = %cfg.pretrain.dataset.display(), rows = ds.len(), episodes = ds.episode_ends.len(), "dataset loaded");
 
+    // One writer per pretraining folder (held until the pretraining returns).
+    let _lock = mosaud_core::dir_lock::DirLock::acquire(&cfg.pretrain.out_dir, "mosaud pretrain")?;
     let mut run = Pretrainer::open(&ds, &cfg.skills, &cfg.pretrain)?;
     let (n_train, n_val) = run.chunk_counts();
     tracing::info!(
@@ -140,7 +142,8 @@ fn pretrain_until(cfg: &MosaudConfig, source: &str, stop: &dyn Fn() -> bool) -> 
     let mut stopped = false;
     while run.step() < cfg.pretrain.steps {
         if stop() {
-            bar.println(format!("stopped at the checkpoint of step {} (run the same command to continue)", run.step()));
+            // On stderr whether or not the bar is drawn, so that a grid step's log says so.
+            bar.suspend(|| eprintln!("pretraining stopped at step {} (run the same command to continue)", run.step()));
             stopped = true;
             break;
         }

@@ -102,6 +102,22 @@ fn a_killed_and_resumed_smoke_run_equals_an_uninterrupted_one() {
     };
     assert!(first("training/critic_loss") >= 200 && first("training/rnd_loss") >= 400);
 
+    // One writer per run folder: a second `mosaud train` on a running run's folder stops
+    // before reading anything of it, naming the holder.
+    let c_args = train_args(root, "c", &[]);
+    let mut c = mosaud().args(&c_args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let deadline = Instant::now() + full * 3;
+    while !root.join("c/metrics.csv").exists() && c.try_wait().unwrap().is_none() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let second = mosaud().args(&c_args).output().unwrap();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(c.try_wait().unwrap().is_none(), "the first run ended before the second was refused");
+    assert!(!second.status.success() && err.contains("in use by another mosaud process"), "{err}");
+    assert!(err.contains(&format!("pid {}", c.id())), "{err}");
+    c.kill().unwrap();
+    c.wait().unwrap();
+
     // The same run, killed with SIGKILL at five random points of its progress (measured by
     // the rows of its metrics.csv against the uninterrupted run's) and restarted each time.
     let total = metrics.lines().count();

@@ -22,7 +22,7 @@ pub fn load_tensors(path: &Path) -> Result<Vec<(String, Tensor)>, CheckpointErro
     if !path.exists() {
         return Err(CheckpointError::Read {
             path: path.to_path_buf(),
-            source: io::Error::new(io::ErrorKind::NotFound, "no such file"),
+            reason: io::Error::new(io::ErrorKind::NotFound, "no such file"),
         });
     }
     Tensor::read_safetensors(path).map_err(|e| CheckpointError::Format {
@@ -42,7 +42,8 @@ pub fn take_tensor(path: &Path, tensors: &mut Vec<(String, Tensor)>, name: &str)
 
 /// Hex SHA-256 of a file's content (errors name the file).
 pub fn sha256_file(path: &Path) -> Result<String, CheckpointError> {
-    mosaud_base::hash::sha256_file(path).map_err(|source| CheckpointError::Read { path: path.to_path_buf(), source })
+    mosaud_base::hash::sha256_file(path)
+        .map_err(|source| CheckpointError::Read { path: path.to_path_buf(), reason: source })
 }
 
 #[cfg(test)]

@@ -35,7 +35,7 @@ pub mod tanh_space;
 pub mod torch_setup;
 pub mod types;
 
-pub use mosaud_base::{atomic, config, env, error, hash, kitchen_dims, metrics, rng, seed};
+pub use mosaud_base::{atomic, config, dir_lock, env, error, hash, kitchen_dims, metrics, rng, seed};
 
 pub use dynamics::SkillDynamics;
 pub use mosaud_base::{CheckpointError, ConfigError, Env, EnvError, Metrics, Step};

@@ -112,7 +112,7 @@ pub fn read_meta(dir: &Path, expected_fingerprint: &str) -> Result<DynamicsCheck
         return Err(DynamicsCheckpointError::Missing { path });
     }
     let invalid = |detail: String| DynamicsCheckpointError::Invalid { path: path.clone(), detail };
-    let bytes = std::fs::read(&path).map_err(|source| CheckpointError::Read { path: path.clone(), source })?;
+    let bytes = std::fs::read(&path).map_err(|source| CheckpointError::Read { path: path.clone(), reason: source })?;
     let meta: DynamicsCheckpointMeta = serde_json::from_slice(&bytes).map_err(|e| {
         invalid(format!("not a dynamics checkpoint ({e}); it may be truncated: re-run `mosaud dynamics pretrain`"))
     })?;

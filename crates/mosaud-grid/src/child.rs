@@ -38,17 +38,44 @@ pub(crate) fn launch(step: &Step, log: &Path, opts: &LocalOptions) -> Result<Chi
         step.argv.join(" ")
     );
     let err = file.try_clone().map_err(|e| format!("{}: {e}", log_path.display()))?;
-    Command::new(&opts.mosaud)
-        .args(&step.argv)
+    let mut cmd = Command::new(&opts.mosaud);
+    cmd.args(&step.argv)
         .envs(step.env.iter().map(|(k, v)| (k, v)))
         .current_dir(&opts.workdir)
         .stdin(Stdio::null())
         .stdout(file)
         .stderr(err)
-        .process_group(0)
-        .spawn()
-        .map_err(|e| format!("cannot start {}: {e}", opts.mosaud.display()))
+        .process_group(0);
+    die_with_the_scheduler(&mut cmd);
+    cmd.spawn().map_err(|e| format!("cannot start {}: {e}", opts.mosaud.display()))
 }
+
+/// A scheduler killed outright (SIGKILL, OOM killer) cannot forward anything, and its
+/// children, in their own process groups, would run on unseen while the next invocation starts
+/// the same steps again: two writers of one run folder. So each child gets SIGKILL when the
+/// scheduler's thread that started it ends (every command resumes from SIGKILL).
+#[cfg(target_os = "linux")]
+fn die_with_the_scheduler(cmd: &mut Command) {
+    let scheduler = std::process::id();
+    // SAFETY: the closure runs in the forked child before exec and only makes two
+    // async-signal-safe system calls (prctl, getppid); it allocates nothing.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The scheduler died between fork and prctl: do not start an orphan (ESRCH, as
+            // an error that needs no allocation after fork).
+            if libc::getppid() as u32 != scheduler {
+                return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
+            }
+            Ok(())
+        });
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn die_with_the_scheduler(_: &mut Command) {}
 
 /// The state of a step that exited with `exit`; a success is checked against its files.
 pub(crate) fn finished_state(step: &Step, exit: ExitStatus, workdir: &Path, progress: &mut Status) -> State {
@@ -64,7 +91,7 @@ pub(crate) fn finished_state(step: &Step, exit: ExitStatus, workdir: &Path, prog
         },
         (Some(0), Err(e)) => State::Failed { exit_code: Some(0), detail: e.to_string() },
         (Some(c @ (130 | 143)), _) => State::Interrupted { exit_code: c },
-        // The commands without a handler of their own (pretrain, labels, data) end on the
+        // The commands without a handler of their own (labels, data, dynamics) end on the
         // signal itself; they resume from their last checkpoint too.
         (None, _) if matches!(exit.signal(), Some(libc::SIGINT | libc::SIGTERM)) => {
             State::Interrupted { exit_code: 128 + exit.signal().unwrap_or(0) }

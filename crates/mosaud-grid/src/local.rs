@@ -11,12 +11,15 @@
 //!   the manifest is written. The children run in their own process groups, so a terminal's
 //!   Ctrl-C reaches them once, through the scheduler; a second Ctrl-C is forwarded too, which
 //!   ends them at once (at their last checkpoint).
+//! - SIGKILL of the scheduler: its running steps get SIGKILL too (Linux: `PR_SET_PDEATHSIG`),
+//!   so the next invocation never runs a step beside a leftover copy of itself.
 
 use crate::child::{append_log, finished_state, launch};
 use crate::manifest::{MANIFEST_FILE, Manifest, ManifestError, State, now_unix_s};
 use crate::plan::{Plan, StepKind};
 use crate::progress::{ProgressLine, Snapshot};
 use crate::status::{Status, StatusError, status};
+use mosaud_base::dir_lock::{DirLock, DirLockError};
 use std::path::{Path, PathBuf};
 use std::process::Child;
 use std::sync::Arc;
@@ -85,6 +88,8 @@ pub enum LocalError {
     Manifest(#[from] ManifestError),
     #[error("{}: {source}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Busy(#[from] DirLockError),
 }
 
 /// Refuses `jobs` steps of `threads` threads each on `cores` cores when they would not fit.
@@ -107,6 +112,8 @@ struct Running {
 pub fn run_local(plan: &Plan, opts: &LocalOptions) -> Result<Summary, LocalError> {
     check_thread_budget(opts.jobs, plan.spec.threads_per_job, opts.cores)?;
     let out = opts.workdir.join(&plan.spec.out);
+    // One scheduler per grid folder: a second would start the same steps beside the first's.
+    let _lock = DirLock::acquire(&out, "cargo xtask reproduce-figure1")?;
     let manifest_path = out.join(MANIFEST_FILE);
     let old = Manifest::read(&manifest_path)?;
     if let Some(old) = &old {

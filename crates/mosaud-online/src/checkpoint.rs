@@ -120,8 +120,8 @@ impl OnlineRun {
         if !meta_path.exists() {
             return Ok(None);
         }
-        let bytes =
-            std::fs::read(&meta_path).map_err(|source| CheckpointError::Read { path: meta_path.clone(), source })?;
+        let bytes = std::fs::read(&meta_path)
+            .map_err(|source| CheckpointError::Read { path: meta_path.clone(), reason: source })?;
         let meta: RunMeta = serde_json::from_slice(&bytes).map_err(|e| RunCheckpointError::Invalid {
             path: meta_path.clone(),
             detail: format!("not an online checkpoint ({e}); delete the run folder to start over"),

@@ -8,6 +8,7 @@
 
 use crate::eval::EvalOutcome;
 use mosaud_core::atomic::rewrite_rows;
+use mosaud_core::dir_lock::DirLock;
 use mosaud_core::{CheckpointError, Metrics};
 use mosaud_env::KitchenTask;
 use std::fs::{File, OpenOptions};
@@ -30,15 +31,18 @@ pub struct RunLog {
     tensorboard: SummaryWriter<File>,
     /// The same file (a shared offset), for the image events the crate cannot write.
     tensorboard_raw: File,
+    /// The run folder's one-writer lock, held while the run writes.
+    _lock: DirLock,
 }
 
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CheckpointError + '_ {
-    move |source| CheckpointError::Write { path: path.to_path_buf(), source }
+    move |source| CheckpointError::Write { path: path.to_path_buf(), reason: source }
 }
 
 impl RunLog {
-    /// Opens the log of `dir`; keeps the rows up to `skill_step` (0: a fresh run, empty files).
-    pub fn open(dir: &Path, skill_step: u64) -> Result<Self, CheckpointError> {
+    /// Opens the log of `dir`, whose `lock` the caller holds; keeps the rows up to
+    /// `skill_step` (0: a fresh run, empty files).
+    pub fn open(dir: &Path, skill_step: u64, lock: DirLock) -> Result<Self, CheckpointError> {
         for (file, header) in
             [(METRICS_FILE, METRICS_HEADER), (PERF_FILE, METRICS_HEADER), (EVAL_FILE, eval_header().as_str())]
         {
@@ -57,7 +61,7 @@ impl RunLog {
         let file = File::create(&path).map_err(io_err(&path))?;
         let tensorboard_raw = file.try_clone().map_err(io_err(&path))?;
         let tensorboard = SummaryWriter::new(file).map_err(io_err(&path))?;
-        Ok(Self { dir: dir.to_path_buf(), tensorboard, tensorboard_raw })
+        Ok(Self { dir: dir.to_path_buf(), tensorboard, tensorboard_raw, _lock: lock })
     }
 
     fn append(&self, file: &str, text: &str) -> Result<(), CheckpointError> {

@@ -4,6 +4,7 @@
 use crate::checkpoint::{Provenance, RunCheckpointError, RunMeta};
 use crate::log::RunLog;
 use crate::run::{Counters, OnlineRun};
+use mosaud_core::dir_lock::{DirLock, DirLockError};
 use mosaud_core::{CheckpointError, EnvError, Metrics};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -54,6 +55,8 @@ pub enum TrainError {
     Checkpoint(#[from] RunCheckpointError),
     #[error(transparent)]
     Io(#[from] CheckpointError),
+    #[error(transparent)]
+    Busy(#[from] DirLockError),
     #[error("`online.video_every` records evaluation videos, but {0}")]
     Render(#[from] mosaud_render::RenderError),
     #[error(
@@ -62,15 +65,17 @@ pub enum TrainError {
     Diverged { metric: String, value: f64, skill_step: u64, env_step: u64, checkpoint: LastCheckpoint },
 }
 
-/// Opens `run_dir` for `run`: resumes from its checkpoint when there is one, and opens the
-/// logs with the rows up to that point.
+/// Opens `run_dir` for `run`: takes its one-writer lock (held by the returned log), resumes
+/// from its checkpoint when there is one, and opens the logs with the rows up to that point.
 pub fn open_run_dir(
     run: &mut OnlineRun,
     run_dir: &Path,
     provenance: &Provenance,
 ) -> Result<(RunLog, Option<RunMeta>), TrainError> {
+    // Before the checkpoint is read: a second `mosaud train` on the folder stops here.
+    let lock = DirLock::acquire(run_dir, "mosaud train")?;
     let meta = run.resume(&run_dir.join(CHECKPOINT_DIR), provenance)?;
-    let log = RunLog::open(run_dir, meta.as_ref().map_or(0, |m| m.skill_step))?;
+    let log = RunLog::open(run_dir, meta.as_ref().map_or(0, |m| m.skill_step), lock)?;
     Ok((log, meta))
 }
 

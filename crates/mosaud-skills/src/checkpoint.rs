@@ -91,14 +91,15 @@ pub fn read_meta(dir: &Path) -> Result<Option<CheckpointMeta>, SkillCheckpointEr
         return Ok(None);
     }
     let invalid = |detail: String| SkillCheckpointError::Invalid { path: path.clone(), detail };
-    let len = std::fs::metadata(&path).map_err(|source| CheckpointError::Read { path: path.clone(), source })?.len();
+    let len =
+        std::fs::metadata(&path).map_err(|source| CheckpointError::Read { path: path.clone(), reason: source })?.len();
     if len > MAX_META_BYTES {
         return Err(invalid(format!(
             "not a skill checkpoint: {len} bytes, more than checkpoint metadata can be ({} kB)",
             MAX_META_BYTES >> 10
         )));
     }
-    let text = std::fs::read(&path).map_err(|source| CheckpointError::Read { path: path.clone(), source })?;
+    let text = std::fs::read(&path).map_err(|source| CheckpointError::Read { path: path.clone(), reason: source })?;
     let meta: CheckpointMeta =
         serde_json::from_slice(&text).map_err(|e| invalid(format!("not a skill checkpoint: {e}")))?;
     if meta.format != FORMAT {
