@@ -17,6 +17,8 @@
 //! - [`omp`]: loops on libtorch's own OpenMP threads (for the fused kernels' rows).
 //! - [`heap`]: keep freed tensor memory in the process (glibc `mallopt`), so eager op chains
 //!   on MiB-sized activations do not fault in fresh pages at every op.
+//! - [`precision`]: fp32 or bf16 matmuls (`Precision`, issue 20) and the run-time check for
+//!   the CPU's AMX-BF16 units that bf16 needs.
 //! - [`subnormals`]: flush-to-zero mode of the calling thread for CPU training (subnormal
 //!   arithmetic is slow), switched in a small C shim.
 
@@ -27,6 +29,7 @@ pub mod lr_schedule;
 pub mod mlp;
 pub mod omp;
 pub mod polyak;
+pub mod precision;
 pub mod subnormals;
 pub mod tensor_memory;
 
@@ -37,3 +40,4 @@ pub use init::Init;
 pub use lr_schedule::{LrSchedule, LrScheduleKind};
 pub use mlp::{Activation, Mlp, MlpConfig};
 pub use polyak::polyak_update;
+pub use precision::Precision;

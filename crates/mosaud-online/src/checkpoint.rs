@@ -136,7 +136,12 @@ impl OnlineRun {
         let mut changed: Vec<String> =
             forbidden_changes(&meta.online, &self.cfg).into_iter().map(|k| format!("online.{k}")).collect();
         changed.extend(changed_fields(&meta.env, &self.train_env_config()).into_iter().map(|k| format!("env.{k}")));
-        changed.extend(changed_fields(&meta.sac, self.agent.config()).into_iter().map(|k| format!("sac.{k}")));
+        changed.extend(forbidden_changes(&meta.sac, self.agent.config()).into_iter().map(|k| format!("sac.{k}")));
+        if meta.sac.precision != self.agent.config().precision {
+            // Only the rounding changes: weights and Adam state are fp32 in either precision.
+            tracing::info!(target: "mosaud_online", saved = ?meta.sac.precision, now = ?self.agent.config().precision,
+                "resuming in another `sac.precision`");
+        }
         changed.extend(
             changed_fields(&meta.explore, self.explore.reward.config()).into_iter().map(|k| format!("explore.{k}")),
         );
@@ -154,10 +159,11 @@ impl OnlineRun {
         );
         if !changed.is_empty() {
             return Err(mismatch(format!(
-                "{} differ from the values saved in {} (only online.{} may change on resume)",
+                "{} differ from the values saved in {} (only online.{} and sac.{} may change on resume)",
                 changed.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", "),
                 meta_path.display(),
-                <OnlineConfig as mosaud_base::config::ResumeRules>::MAY_CHANGE_ON_RESUME.join(", online.")
+                <OnlineConfig as mosaud_base::config::ResumeRules>::MAY_CHANGE_ON_RESUME.join(", online."),
+                <SacConfig as mosaud_base::config::ResumeRules>::MAY_CHANGE_ON_RESUME.join(", sac.")
             )));
         }
         if meta.provenance.skills_weights_sha256 != provenance.skills_weights_sha256 {

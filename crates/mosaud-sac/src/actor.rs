@@ -5,8 +5,13 @@
 //! heads, mean and log-std (state-dependent, clipped to `[log_std_min, log_std_max]`);
 //! xavier-uniform kernels, zero biases. A sample is `ã = tanh(u)`, `u = μ + σ·ε`; its
 //! log-density includes the tanh change of variables.
+//!
+//! In bf16 ([`Precision::Bf16`], issue 20) the dense layers run on bf16 copies of the fp32
+//! weights (cast at every forward, gradients back through the cast); the heads' outputs are
+//! cast to fp32 before the clip, so samples and log-densities are fp32.
 
-use mosaud_nn::{Init, Mlp, MlpConfig};
+use mosaud_nn::precision::cast;
+use mosaud_nn::{Init, Mlp, MlpConfig, Precision};
 use tch::nn::{self, ModuleT};
 use tch::{Kind, Tensor};
 
@@ -57,6 +62,10 @@ pub struct Actor {
     mean: nn::Linear,
     log_std: nn::Linear,
     log_std_range: (f64, f64),
+    /// The trunk's `(weight [out, in], bias)` handles (the same variables as `trunk`'s), for
+    /// the bf16 forward, which casts each of them.
+    trunk_layers: Vec<(Tensor, Tensor)>,
+    kind: Kind,
 }
 
 impl Actor {
@@ -75,13 +84,32 @@ impl Actor {
             }
             l
         };
-        Self { trunk, mean: head("mean"), log_std: head("log_std"), log_std_range }
+        let trunk_layers = (0..hidden.len())
+            .map(|i| {
+                let layer = path / "trunk" / format!("l{i}");
+                let get = |n: &str| layer.get(n).expect("Mlp's parameter names");
+                (get("weight"), get("bias"))
+            })
+            .collect();
+        Self { trunk, mean: head("mean"), log_std: head("log_std"), log_std_range, trunk_layers, kind: Kind::Float }
+    }
+
+    /// The same network computing in `precision` (which must be runnable here: see
+    /// [`Precision::resolve`]).
+    pub fn with_precision(self, precision: Precision) -> Self {
+        Self { kind: precision.kind(), ..self }
     }
 
     /// The distribution at `s [B, S]`.
     pub fn dist(&self, s: &Tensor) -> TanhGaussian {
-        let h = self.trunk.forward_t(s, false);
         let (lo, hi) = self.log_std_range;
-        TanhGaussian { mean: h.apply(&self.mean), log_std: h.apply(&self.log_std).clamp(lo, hi) }
+        if self.kind == Kind::Float {
+            let h = self.trunk.forward_t(s, false);
+            return TanhGaussian { mean: h.apply(&self.mean), log_std: h.apply(&self.log_std).clamp(lo, hi) };
+        }
+        let dense = |x: &Tensor, w: &Tensor, b: &Tensor| x.linear(&cast(w, self.kind), Some(cast(b, self.kind)));
+        let h = self.trunk_layers.iter().fold(cast(s, self.kind), |h, (w, b)| dense(&h, w, b).relu());
+        let head = |l: &nn::Linear| cast(&dense(&h, &l.ws, l.bs.as_ref().expect("heads have biases")), Kind::Float);
+        TanhGaussian { mean: head(&self.mean), log_std: head(&self.log_std).clamp(lo, hi) }
     }
 }

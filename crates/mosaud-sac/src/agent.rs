@@ -6,7 +6,7 @@ use crate::config::SacConfig;
 use crate::ensemble::CriticEnsemble;
 use mosaud_core::state::{Checkpointable, StateReader, read_state, u64_tensor, var_store_tensors};
 use mosaud_core::{CheckpointError, SkillPolicy, ValueFunction};
-use mosaud_nn::Adam;
+use mosaud_nn::{Adam, Precision};
 use tch::nn::{self, VarStore};
 use tch::{Device, Kind, Tensor};
 
@@ -26,20 +26,29 @@ pub struct SacAgent {
     pub(crate) temp_opt: Adam,
     /// Critic steps done (target updates follow each).
     pub(crate) critic_steps: u64,
+    /// The precision the networks compute in (`config.precision`, or fp32 where bf16 cannot
+    /// run).
+    pub(crate) precision: Precision,
 }
 
 impl SacAgent {
     /// Fresh networks (draws from torch's RNG: actor, then critics; the targets start as
-    /// copies of the critics). The config must have passed [`SacConfig::validate`].
+    /// copies of the critics). The config must have passed [`SacConfig::validate`]. bf16 on a
+    /// CPU without AMX runs in fp32, with a note on stderr ([`Precision::resolve`]); the
+    /// draws and the parameters are the same in either precision.
     pub fn new(config: &SacConfig, device: Device) -> Self {
+        let precision = config.precision.resolve(device, "sac.precision");
         let (s, z) = (config.obs_dim as i64, config.skill_dim as i64);
         let actor_vs = VarStore::new(device);
-        let actor = Actor::new(&actor_vs.root(), s, z, &config.actor_hidden, (config.log_std_min, config.log_std_max));
+        let actor = Actor::new(&actor_vs.root(), s, z, &config.actor_hidden, (config.log_std_min, config.log_std_max))
+            .with_precision(precision);
         let ln = config.critic_layer_norm.then_some(config.layer_norm_eps);
         let critic_vs = VarStore::new(device);
-        let critic = CriticEnsemble::new(&critic_vs.root(), s + z, &config.critic_hidden, config.num_qs, ln);
+        let critic = CriticEnsemble::new(&critic_vs.root(), s + z, &config.critic_hidden, config.num_qs, ln)
+            .with_precision(precision);
         let mut target_vs = VarStore::new(device);
-        let target = CriticEnsemble::new(&target_vs.root(), s + z, &config.critic_hidden, config.num_qs, ln);
+        let target = CriticEnsemble::new(&target_vs.root(), s + z, &config.critic_hidden, config.num_qs, ln)
+            .with_precision(precision);
         target_vs.copy(&critic_vs).expect("same constructor");
         target_vs.freeze();
         let temp_vs = VarStore::new(device);
@@ -61,11 +70,17 @@ impl SacAgent {
             critic_opt,
             temp_opt,
             critic_steps: 0,
+            precision,
         }
     }
 
     pub fn config(&self) -> &SacConfig {
         &self.config
+    }
+
+    /// The precision the networks compute in: `config().precision` where it can run.
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     /// α = exp(log α).

@@ -1,7 +1,8 @@
 //! `[sac]`: the high-level SAC's networks and update rules (`reference-algorithm.md` §4, §5.1,
 //! §5.2, §6). Every default is the reference's kitchen value.
 
-use mosaud_nn::AdamConfig;
+use mosaud_core::config::ResumeRules;
+use mosaud_nn::{AdamConfig, Precision};
 use serde::{Deserialize, Serialize};
 
 /// The SAC agent over skills.
@@ -59,6 +60,11 @@ pub struct SacConfig {
     pub critic_adam: AdamConfig,
     #[serde(default = "d_adam")]
     pub temperature_adam: AdamConfig,
+    /// Matmuls of the actor and critics in `"fp32"` (the reference) or `"bf16"` (AMX units;
+    /// fp32 master weights, optimiser state and checkpoints; falls back to fp32 on a CPU
+    /// without AMX). Left out of saved configs while fp32, so those read as before.
+    #[serde(default, skip_serializing_if = "Precision::is_fp32")]
+    pub precision: Precision,
 }
 
 fn d_obs_dim() -> usize {
@@ -105,6 +111,12 @@ impl Default for SacConfig {
     fn default() -> Self {
         toml::from_str("").expect("every field has a default")
     }
+}
+
+/// `precision` only changes rounding (the checkpoint holds fp32 weights and Adam moments in
+/// either precision), like a thread count: a run may resume in the other one.
+impl ResumeRules for SacConfig {
+    const MAY_CHANGE_ON_RESUME: &'static [&'static str] = &["precision"];
 }
 
 /// A config value out of range; names the key.
@@ -174,5 +186,21 @@ mod tests {
         assert!(e.contains("sac.num_min_qs"), "{e}");
         let e = toml::from_str::<SacConfig>("num_q = 3").unwrap_err().to_string();
         assert!(e.contains("num_q"), "{e}");
+    }
+
+    #[test]
+    fn precision_defaults_to_fp32_saves_as_before_and_may_change_on_resume() {
+        use mosaud_core::config::forbidden_changes;
+        let fp32 = SacConfig::default();
+        assert_eq!(fp32.precision, Precision::Fp32);
+        assert!(!toml::to_string(&fp32).unwrap().contains("precision"));
+        let bf16: SacConfig = toml::from_str("precision = \"bf16\"").unwrap();
+        assert_eq!(bf16.precision, Precision::Bf16);
+        assert_eq!(toml::from_str::<SacConfig>(&toml::to_string(&bf16).unwrap()).unwrap(), bf16);
+        let e = toml::from_str::<SacConfig>("precision = \"fp16\"").unwrap_err().to_string();
+        assert!(e.contains("precision") && e.contains("bf16"), "{e}");
+        assert!(forbidden_changes(&fp32, &bf16).is_empty());
+        let other = SacConfig { gamma: 0.9, ..bf16 };
+        assert_eq!(forbidden_changes(&fp32, &other), ["gamma"]);
     }
 }

@@ -4,7 +4,17 @@
 //! Member `e` is exactly `Dense → LayerNorm(eps) → ReLU` × hidden, then `Dense(1)`, with its
 //! own parameters (its own LayerNorm scale and offset too), initialised as the reference's
 //! critics: xavier-uniform kernels, zero biases, LayerNorm scale 1 and offset 0.
+//!
+//! In bf16 ([`Precision::Bf16`], issue 20) the fp32 parameters are cast at every forward
+//! (autograd carries the gradients back to them) and the activations stay bf16 between the
+//! layers: the matmuls run on the AMX units with fp32 accumulation, torch's CPU LayerNorm
+//! computes its statistics in fp32 for bf16 input, and the output `[E, B]` is fp32, so the
+//! losses and targets are fp32. Keeping the activations fp32 instead (casts around each
+//! matmul) took 13.5 against 9.3 ms per ten-critic forward + backward in torch eager, for
+//! the same error (docs/precision.md).
 
+use mosaud_nn::Precision;
+use mosaud_nn::precision::cast;
 use tch::nn::{self, Init};
 use tch::{Kind, Tensor};
 
@@ -17,6 +27,8 @@ pub struct CriticEnsemble {
     norms: Vec<(Tensor, Tensor)>,
     eps: f64,
     members: i64,
+    /// Matmul and activation dtype (fp32 or bf16).
+    kind: Kind,
 }
 
 impl CriticEnsemble {
@@ -43,7 +55,13 @@ impl CriticEnsemble {
             }
             width = out;
         }
-        Self { weights, biases, norms, eps: layer_norm_eps.unwrap_or(0.0), members: e }
+        Self { weights, biases, norms, eps: layer_norm_eps.unwrap_or(0.0), members: e, kind: Kind::Float }
+    }
+
+    /// The same network computing in `precision` (which must be runnable here: see
+    /// [`Precision::resolve`]).
+    pub fn with_precision(self, precision: Precision) -> Self {
+        Self { kind: precision.kind(), ..self }
     }
 
     /// Number of members E.
@@ -64,11 +82,13 @@ impl CriticEnsemble {
     }
 
     fn forward_subset(&self, x: &Tensor, members: Option<&Tensor>) -> Tensor {
-        let pick = |t: &Tensor| members.map_or_else(|| t.shallow_clone(), |m| t.index_select(0, m));
+        // Select the members first, then cast: a 2-of-10 target casts a fifth of the weights.
+        let pick = |t: &Tensor| cast(&members.map_or_else(|| t.shallow_clone(), |m| t.index_select(0, m)), self.kind);
         let k = members.map_or(self.members, |m| m.size()[0]);
+        let x = cast(x, self.kind);
         let mut h = match x.dim() {
             2 => x.unsqueeze(0).expand([k, -1, -1], false),
-            3 => x.shallow_clone(),
+            3 => x,
             d => panic!("CriticEnsemble::forward: input of rank {d}, expected [B, in] or [E, B, in]"),
         };
         let last = self.weights.len() - 1;
@@ -84,7 +104,7 @@ impl CriticEnsemble {
                 h = h.relu_();
             }
         }
-        h.squeeze_dim(-1)
+        cast(&h.squeeze_dim(-1), Kind::Float)
     }
 
     /// `Q_e(s, ã)` for every member: `s [B,S]`, `skill [B,Z]` → `[E, B]`.

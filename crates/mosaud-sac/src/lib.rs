@@ -11,11 +11,16 @@
 //! updates as functions that take the agent and a batch and return metrics.
 //!
 //! Shapes: `s [B, S]`, skills `[B, Z]` in tanh space (−1, 1), Q-values `[E, B]`.
+//!
+//! The actor's and critics' matmuls run in fp32 or, with `precision = "bf16"`, in bf16 on the
+//! CPU's AMX units with fp32 master weights, losses and checkpoints (docs/precision.md).
 
 pub mod actor;
 pub mod actor_copy;
 pub mod agent;
 pub mod bench;
+mod bench_eager;
+pub mod bench_profile;
 pub mod config;
 pub mod ensemble;
 pub mod update;

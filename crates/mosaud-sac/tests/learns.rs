@@ -2,15 +2,23 @@
 //! RNG is not shared with concurrently running tests and the run is deterministic.
 
 use mosaud_core::{SkillBatch, SkillPolicy};
+use mosaud_nn::Precision;
 use mosaud_sac::update::update_round;
 use mosaud_sac::{SacAgent, SacConfig};
 use tch::{Device, Kind, Tensor};
 
 /// A one-step problem (mask 0: Q = r) whose best skill is known: r = −‖ã − c(s)‖² with
 /// c(s) = 0.5·tanh(s[..2]). SAC must move the actor's mode towards c(s) and the critics
-/// towards r.
+/// towards r. In both precisions (bf16: issue 20; fp32 where the CPU has no AMX), one after
+/// the other.
 #[test]
 fn sac_learns_a_known_optimum() {
+    for precision in [Precision::Fp32, Precision::Bf16] {
+        learns(precision);
+    }
+}
+
+fn learns(precision: Precision) {
     tch::manual_seed(5);
     tch::set_num_threads(1);
     let fast = mosaud_nn::AdamConfig { lr: 1e-3, ..Default::default() };
@@ -19,6 +27,7 @@ fn sac_learns_a_known_optimum() {
         actor_adam: fast.clone(),
         critic_adam: fast.clone(),
         temperature_adam: fast,
+        precision,
         obs_dim: 4,
         skill_dim: 2,
         actor_hidden: vec![32, 32],
@@ -43,6 +52,6 @@ fn sac_learns_a_known_optimum() {
     let after = error(&a, &probe);
     assert!(
         after < 0.1 * before && after < 0.02,
-        "squared distance of the mode to the optimum: {before:.4} → {after:.4}"
+        "{precision:?}: squared distance of the mode to the optimum: {before:.4} → {after:.4}"
     );
 }
