@@ -38,6 +38,10 @@ pub enum OfflineError {
     Shape { set: &'static str, detail: String },
     #[error("the validation set gives a non-finite MSE ({mse}) before training: the data holds NaN or inf")]
     NonFinite { mse: f64 },
+    #[error(
+        "`{quantity}` is {value} at step {step}: the dynamics pretraining diverged and was stopped (nothing was saved). Fix: lower `dynamics.adam.lr`"
+    )]
+    Diverged { quantity: &'static str, value: f64, step: usize },
     #[error(transparent)]
     Config(#[from] InvalidDynamicsConfig),
 }
@@ -209,12 +213,19 @@ pub fn pretrain_offline(
         let idx = Tensor::from_slice(&sampler.draw(k)).to_device(device);
         let m = model.update(&train.select_rows(&idx));
         steps += 1;
-        loss_sum += m.get("training/dynamics_loss").unwrap_or(f64::NAN);
+        let loss = m.get("training/dynamics_loss").unwrap_or(f64::NAN);
+        if !loss.is_finite() {
+            return Err(OfflineError::Diverged { quantity: "training/dynamics_loss", value: loss, step: steps });
+        }
+        loss_sum += loss;
         loss_n += 1;
         if steps % cfg.eval_every != 0 && steps != cfg.max_steps {
             continue;
         }
         let (val_mse, groups) = measure(model);
+        if !val_mse.is_finite() {
+            return Err(OfflineError::Diverged { quantity: "validation/dynamics_mse", value: val_mse, step: steps });
+        }
         // NaN never counts as an improvement (the comparison is false).
         let improved = val_mse < best;
         if improved {

@@ -6,8 +6,9 @@ use mosaud_core::rng::{RandomStream, Xoshiro256};
 use mosaud_core::state::{Checkpointable, copy_state};
 use mosaud_core::{SkillBatch, SkillDynamics};
 use mosaud_dynamics::{
-    DynamicsCheckpointError, DynamicsCheckpointMeta, DynamicsConfig, EvalPoint, OfflinePretrainConfig, OfflineReport,
-    ResidualDynamics, load_checkpoint, load_checkpoint_into, pretrain_offline, save_checkpoint, split_batch,
+    DynamicsCheckpointError, DynamicsCheckpointMeta, DynamicsConfig, EvalPoint, OfflineError, OfflinePretrainConfig,
+    OfflineReport, ResidualDynamics, load_checkpoint, load_checkpoint_into, pretrain_offline, save_checkpoint,
+    split_batch,
 };
 use mosaud_nn::AdamConfig;
 use std::fs;
@@ -232,4 +233,26 @@ fn checkpoints_round_trip_and_refuse_other_skills_or_damage() {
 
     let e = load_checkpoint(&dir.path().join("none"), "x", Device::Cpu).err().unwrap().to_string();
     assert!(e.contains("none") && e.contains("mosaud dynamics pretrain"), "{e}");
+}
+
+#[test]
+fn a_diverging_pretraining_stops_naming_the_step_and_the_loss() {
+    let data = synthetic(10, 25, 5);
+    let pre = OfflinePretrainConfig {
+        max_steps: 200,
+        batch_size: 32,
+        val_fraction: 0.2,
+        eval_every: 10,
+        patience: 50,
+        seed: 1,
+    };
+    let (train, val) = split_batch(&data.0, &data.1, pre.val_fraction, pre.seed).unwrap();
+    // Adam moves every weight by about the learning rate per step: at 1e30 the loss
+    // overflows f32 within a few steps.
+    let mut model = ResidualDynamics::new(&small(0.0, 1e30), Device::Cpu).unwrap();
+    let e = pretrain_offline(&mut model, &train, &val, &pre, &mut |_| {}).unwrap_err();
+    let OfflineError::Diverged { step, .. } = &e else { panic!("expected a divergence, got {e:?}") };
+    let text = e.to_string();
+    assert!(*step > 1 && *step < 200, "{text}");
+    assert!(text.contains(&format!("at step {step}")) && text.contains("dynamics.adam.lr"), "{text}");
 }

@@ -69,6 +69,10 @@ pub enum PretrainError {
         "cannot start from the checkpoint {path}: {detail}. Fix: give a checkpoint folder written by `mosaud pretrain` (`<out_dir>/checkpoint`) with the same `[skills]` config"
     )]
     WarmStart { path: PathBuf, detail: String },
+    #[error(
+        "`{quantity}` is {value} at step {step}: the pretraining diverged and was stopped before its next checkpoint, so the one in {dir} is the last sound state. Fix: lower `pretrain.adam.lr`, or check the dataset (`mosaud data stats`)"
+    )]
+    Diverged { quantity: &'static str, value: f64, step: u64, dir: PathBuf },
 }
 
 /// One line of `metrics.csv` (`NaN` where a value was not computed, e.g. train terms at step 0).

@@ -92,3 +92,27 @@ fn in_memory_trains_as_a_fresh_run_and_writes_nothing() {
     assert_eq!(std::fs::read_dir(b.path()).unwrap().count(), 0, "the in-memory state wrote into out_dir");
     assert!(!b.path().join(CHECKPOINT_DIR).exists());
 }
+
+#[test]
+fn a_diverging_run_stops_naming_the_step_and_writes_no_checkpoint_after_it() {
+    let _turn = TORCH.lock().unwrap_or_else(|e| e.into_inner());
+    tch::set_num_threads(1);
+    let ds = synthetic_dataset(&SyntheticSpec { episodes: 4, episode_len: 40, ..Default::default() });
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = PretrainConfig { steps: 40, ..cfg(dir.path()) };
+    // Adam moves every weight by about the learning rate per step: at 1e30 the losses
+    // overflow f32 within a few steps.
+    c.adam.lr = 1e30;
+    let e = Pretrainer::open(&ds, &tiny(), &c).unwrap().run(None, &mut |_, _| {}).unwrap_err();
+    let PretrainError::Diverged { step, quantity, .. } = &e else { panic!("expected a divergence, got {e:?}") };
+    let text = e.to_string();
+    assert!(text.contains(&format!("`{quantity}`")) && text.contains(&format!("at step {step}")), "{text}");
+    assert!(text.contains("pretrain.adam.lr"), "{text}");
+    assert!(*step > 1 && *step < 40, "stopped at its step, before the end: {step}");
+    // Checkpoints come every 2 steps here: none holds the diverged state.
+    let meta = dir.path().join(CHECKPOINT_DIR).join("checkpoint.json");
+    if let Ok(text) = std::fs::read_to_string(&meta) {
+        let saved: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert!(saved["step"].as_u64().unwrap() < *step, "{saved}");
+    }
+}

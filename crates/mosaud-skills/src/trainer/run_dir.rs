@@ -158,6 +158,20 @@ impl Pretrainer {
         Ok(())
     }
 
+    /// A non-finite loss stops the run where it is: NaN weights would otherwise train on
+    /// silently and overwrite the last sound checkpoint.
+    fn check_finite(&self, values: &[(&'static str, f64)]) -> Result<(), PretrainError> {
+        match values.iter().find(|(_, v)| !v.is_finite()) {
+            Some(&(quantity, value)) => Err(PretrainError::Diverged {
+                quantity,
+                value,
+                step: self.step,
+                dir: self.cfg.out_dir.join(CHECKPOINT_DIR),
+            }),
+            None => Ok(()),
+        }
+    }
+
     /// Trains until `pretrain.steps` or `stop_at` (whichever comes first; `stop_at` simulates an
     /// interruption in tests). Logs every `log_every` steps, checkpoints every
     /// `checkpoint_every` steps and at `pretrain.steps`. `on_step` sees every finished step.
@@ -174,6 +188,7 @@ impl Pretrainer {
         let mut rows = Vec::new();
         while self.step < end {
             let (loss, nll, kl) = self.train_step();
+            self.check_finite(&[("train_loss", loss), ("train_nll", nll), ("train_kl", kl)])?;
             self.window[0] += loss;
             self.window[1] += nll;
             self.window[2] += kl;
@@ -183,6 +198,7 @@ impl Pretrainer {
             if self.step.is_multiple_of(self.cfg.log_every) || last {
                 let n = self.window_n as f64;
                 let (val_nll, val_kl) = self.validate();
+                self.check_finite(&[("val_nll", val_nll), ("val_kl", val_kl)])?;
                 let r = LogRow {
                     step: self.step,
                     train_loss: self.window[0] / n,
