@@ -5,7 +5,8 @@
 //! is unique per process and write, so two writers of one path (e.g. two runs that share a
 //! pretraining and both cache its skill labels) never write into the same temporary file:
 //! the last rename wins with a whole file. An interrupted write leaves at most a `.partial.*`
-//! file, which no reader opens.
+//! file, which no reader opens and the next write into the folder removes once its process
+//! is gone.
 
 use crate::error::CheckpointError;
 use std::fs::{self, File};
@@ -54,7 +55,34 @@ pub fn atomic_write_via(path: &Path, write: impl FnOnce(&Path) -> io::Result<()>
         return Err(CheckpointError::Write { path: path.to_path_buf(), reason: source });
     }
     sync_parent(path);
+    remove_dead_partials(path.parent().unwrap_or(Path::new(".")));
     Ok(())
+}
+
+/// Removes the `.partial.<pid>.<n>` files in `dir` that a process no longer running left
+/// there (a write cut short by SIGKILL or a crash): each may be as large as a checkpoint.
+/// Files of live processes, this one included, are kept: they may be writes in progress.
+/// Where `/proc` is missing nothing is removed.
+pub fn remove_dead_partials(dir: &Path) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let Ok(entries) = fs::read_dir(dir) else { return };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(pid) = name.to_str().and_then(partial_writer) else { continue };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = fs::remove_file(entry.path());
+        }
+    }
+}
+
+/// The pid in a name `<name>.partial.<pid>.<n>`, if it is one.
+fn partial_writer(name: &str) -> Option<u32> {
+    let (_, tail) = name.rsplit_once(".partial.")?;
+    let (pid, n) = tail.split_once('.')?;
+    n.parse::<u64>().ok()?;
+    pid.parse().ok()
 }
 
 /// Writes `path` atomically with `write`, which receives the temporary file.
@@ -178,5 +206,25 @@ mod tests {
             fs::read_dir(dir.path()).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
         left.sort();
         assert_eq!(left, ["checkpoint.json", "other.st", "state-2.st"]);
+    }
+
+    #[test]
+    fn a_write_removes_the_partials_of_dead_writers_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let own = std::process::id();
+        // No pid reaches 999999999 (the kernel's maximum is 2^22); pid 1 always runs.
+        let names = ["state-1.safetensors.partial.999999999.0", "m.csv.partial.1.3", "x.partial.p.0", "notes.txt"];
+        let mine = format!("eval.csv.partial.{own}.7");
+        for n in names.iter().copied().chain([mine.as_str()]) {
+            fs::write(dir.path().join(n), b"left over").unwrap();
+        }
+        atomic_write(&dir.path().join("a.json"), b"{}").unwrap();
+        let mut left: Vec<String> =
+            fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+        left.sort();
+        let mut want =
+            vec!["a.json".to_string(), mine, "m.csv.partial.1.3".into(), "notes.txt".into(), "x.partial.p.0".into()];
+        want.sort();
+        assert_eq!(left, want);
     }
 }
