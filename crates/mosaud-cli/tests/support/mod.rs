@@ -14,6 +14,19 @@ use std::time::{Duration, Instant};
 pub fn mosaud() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_mosaud"));
     c.env("OMP_NUM_THREADS", "1").env("RUST_LOG", "warn");
+    // SIGINT and SIGTERM at their defaults, as a terminal or a scheduler starts a command: a
+    // test run from a background job inherits SIGINT ignored, and a command without a
+    // handler of its own would then run on through the test's Ctrl-C.
+    // SAFETY: the closure runs between fork and exec and only calls `signal`, which is
+    // async-signal-safe; it allocates nothing.
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        c.pre_exec(|| {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            libc::signal(libc::SIGTERM, libc::SIG_DFL);
+            Ok(())
+        });
+    }
     c
 }
 
