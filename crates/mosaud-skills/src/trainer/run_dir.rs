@@ -198,7 +198,10 @@ impl Pretrainer {
             if self.step.is_multiple_of(self.cfg.log_every) || last {
                 let n = self.window_n as f64;
                 let (val_nll, val_kl) = self.validate();
-                self.check_finite(&[("val_nll", val_nll), ("val_kl", val_kl)])?;
+                // Without held-out chunks the validation columns are NaN by design.
+                if !self.val_starts.is_empty() {
+                    self.check_finite(&[("val_nll", val_nll), ("val_kl", val_kl)])?;
+                }
                 let r = LogRow {
                     step: self.step,
                     train_loss: self.window[0] / n,
