@@ -5,7 +5,7 @@
 
 use anyhow::{Context, Result, bail};
 use mosaud_data::Dataset;
-use mosaud_online::{OnlineRun, Planning, RunInputs, RunMeta};
+use mosaud_online::{OnlineRun, RunInputs, RunMeta};
 use mosaud_render::{RenderOptions, Shot, VideoSummary, shots_from_states, thin, write_video};
 use mosaud_skill_replay::{ActionSource, ReplayOptions, replay_skills};
 use std::path::{Path, PathBuf};
@@ -227,15 +227,7 @@ fn agent(a: &AgentArgs) -> Result<()> {
         bail!("the run's dynamics checkpoint {} is missing", crate::dynamics::dynamics_dir(&cfg).display());
     }
     let prepared = crate::train::prepare_skills(&cfg, &config.display().to_string())?;
-    let planning = match planner {
-        None => None,
-        Some(planner) => Some(Planning {
-            planner,
-            dynamics: Box::new(crate::dynamics::run_dynamics(&cfg, &prepared)?),
-            train_dynamics_online: cfg.dynamics.online,
-            settings: mosaud_config::planning_settings(&cfg),
-        }),
-    };
+    let planning = crate::train::planning(&cfg, planner, &prepared)?;
     let crate::train::PreparedSkills { vae, provenance, offline, .. } = prepared;
     let model = mosaud_env::load_shared_model().context("loading the kitchen model (run `cargo xtask setup`)")?;
     let (online, env, sac, explore) = (cfg.online.clone(), cfg.env.clone(), cfg.sac.clone(), cfg.explore.clone());

@@ -123,6 +123,22 @@ pub fn prepare_skills(cfg: &MosaudConfig, source: &str) -> Result<PreparedSkills
     Ok(PreparedSkills { vae, provenance, dataset, offline })
 }
 
+/// What a MoSAUD run plans with: `planner` (`None` for SUPE) and the dynamics model D of
+/// these skills (its offline checkpoint, pretrained now if missing, or fresh weights).
+pub fn planning(
+    cfg: &MosaudConfig,
+    planner: Option<Box<dyn mosaud_online::CheckpointedPlanner>>,
+    prepared: &PreparedSkills,
+) -> Result<Option<Planning>> {
+    let Some(planner) = planner else { return Ok(None) };
+    Ok(Some(Planning {
+        planner,
+        dynamics: Box::new(crate::dynamics::run_dynamics(cfg, prepared)?),
+        train_dynamics_online: cfg.dynamics.online,
+        settings: mosaud_config::planning_settings(cfg),
+    }))
+}
+
 pub fn run(args: &TrainArgs) -> Result<()> {
     let cfg = resolve(args)?;
     let source = args.config.display().to_string();
@@ -134,15 +150,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     // dynamics model it plans with.
     let planner = mosaud_config::build_planner(&cfg).with_context(|| format!("config {source}"))?;
     let prepared = prepare_skills(&cfg, &source)?;
-    let planning = match planner {
-        None => None,
-        Some(planner) => Some(Planning {
-            planner,
-            dynamics: Box::new(crate::dynamics::run_dynamics(&cfg, &prepared)?),
-            train_dynamics_online: cfg.dynamics.online,
-            settings: mosaud_config::planning_settings(&cfg),
-        }),
-    };
+    let planning = planning(&cfg, planner, &prepared)?;
     let PreparedSkills { vae, provenance, offline, .. } = prepared;
     let model = load_shared_model().context("loading the kitchen model (run `cargo xtask setup`)")?;
     let run_dir = cfg.online.out_dir.clone();
