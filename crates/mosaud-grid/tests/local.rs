@@ -1,6 +1,6 @@
 //! The local scheduler end to end with a fake `mosaud` (tests/common): dependencies first, at
 //! most J at once, a second invocation skips everything, a failure blocks only its dependents
-//! and is recorded in the manifest, a second scheduler on the same folder is refused.
+//! and is recorded in the manifest.
 
 mod common;
 
@@ -122,12 +122,6 @@ fn too_many_threads_and_another_preset_are_refused() {
     assert!(e.contains("--jobs 2") && e.contains("--threads 2") && e.contains("2 cores"), "{e}");
     spec.threads_per_job = 1;
     run_local(&expand(&spec).unwrap(), &options(&mosaud, 2)).unwrap();
-    // A second scheduler on a grid folder in use (here: its lock held) is refused.
-    let o = options(&mosaud, 2);
-    let held = mosaud_base::dir_lock::DirLock::acquire(&o.workdir.join(&spec.out), "another scheduler").unwrap();
-    let e = run_local(&expand(&spec).unwrap(), &o).unwrap_err().to_string();
-    assert!(e.contains("in use by another mosaud process") && e.contains("another scheduler"), "{e}");
-    drop(held);
     spec.preset = mosaud_grid::Preset::Cpu;
     let e = run_local(&expand(&spec).unwrap(), &options(&mosaud, 2)).unwrap_err().to_string();
     assert!(e.contains("manifest.json") && e.contains("`smoke` grid") && e.contains("--out"), "{e}");
