@@ -151,6 +151,22 @@ pub fn run(args: &DoctorArgs) -> Result<()> {
                 "     threads          torch intra-op {}, inter-op {}, cores {}; MKL {}",
                 v["torch_threads"], v["torch_interop_threads"], v["cores"], v["mkl"]
             );
+            let b = &v["bf16"];
+            let (fp32, bf16) =
+                (b["fp32_bmm_gflops"].as_f64().unwrap_or(0.0), b["bf16_bmm_gflops"].as_f64().unwrap_or(0.0));
+            println!(
+                "     bf16             {}",
+                if b["amx_bf16"] == json!(true) {
+                    format!(
+                        "AMX-BF16: a [10,256,256] batched matmul runs at {bf16:.0} GFLOP/s in bf16, {fp32:.0} in fp32 ({:.1}×): `precision = \"bf16\"` runs on it (docs/precision.md)",
+                        bf16 / fp32.max(1.0)
+                    )
+                } else {
+                    format!(
+                        "no AMX-BF16 units: `precision = \"bf16\"` runs as fp32 (emulated bf16 matmuls: {bf16:.0} GFLOP/s against {fp32:.0} in fp32)"
+                    )
+                }
+            );
             println!(
                 "     CUDA             {}",
                 if v["cuda_available"] == json!(true) {

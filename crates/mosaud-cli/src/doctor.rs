@@ -20,6 +20,29 @@ fn loaded_libtorch_dir() -> Option<PathBuf> {
     Some(path.parent()?.parent()?.to_path_buf())
 }
 
+/// Median GFLOP/s of a `[10, 256, 256]²` batched matmul in `kind` (the critic ensemble's
+/// hidden layer at batch 256), over 15 calls after 3 untimed ones: about 0.1 s in all.
+fn bmm_gflops(kind: tch::Kind) -> f64 {
+    let a = tch::Tensor::randn([10, 256, 256], (tch::Kind::Float, tch::Device::Cpu)).to_kind(kind);
+    let mut times: Vec<f64> = (0..18)
+        .map(|_| {
+            let t = std::time::Instant::now();
+            let _ = a.bmm(&a);
+            t.elapsed().as_secs_f64()
+        })
+        .skip(3)
+        .collect();
+    times.sort_by(f64::total_cmp);
+    2.0 * 10.0 * 256f64.powi(3) / times[times.len() / 2] / 1e9
+}
+
+/// Whether `precision = "bf16"` runs on AMX here, and what a bf16 matmul gains over fp32.
+fn bf16_report() -> serde_json::Value {
+    let amx = mosaud_nn::precision::amx_bf16_available();
+    let (fp32, bf16) = (bmm_gflops(tch::Kind::Float), bmm_gflops(tch::Kind::BFloat16));
+    json!({"amx_bf16": amx, "fp32_bmm_gflops": fp32.round(), "bf16_bmm_gflops": bf16.round()})
+}
+
 pub fn run(args: &DoctorArgs) -> Result<()> {
     // A real computation first: it forces libtorch to load and proves it works.
     let a = tch::Tensor::from_slice(&[1.0f32, 2.0, 3.0, 4.0]).view([2, 2]);
@@ -46,6 +69,7 @@ pub fn run(args: &DoctorArgs) -> Result<()> {
         "mkl": tch::utils::has_mkl(),
         "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
         "kitchen": kitchen,
+        "bf16": bf16_report(),
     });
     if args.json {
         println!("{report}");

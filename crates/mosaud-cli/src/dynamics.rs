@@ -7,7 +7,7 @@ use crate::train::{PreparedSkills, TrainArgs, prepare_skills, resolve};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use mosaud_base::config::changed_fields;
+use mosaud_base::config::forbidden_changes;
 use mosaud_base::seed::derive_seed;
 use mosaud_config::MosaudConfig;
 use mosaud_core::torch_setup::seed_torch;
@@ -142,7 +142,7 @@ pub fn run_dynamics(cfg: &MosaudConfig, prepared: &PreparedSkills) -> Result<Res
     };
     // The online switch may differ; anything else means D was pretrained for another config.
     let saved = DynamicsConfig { online: cfg.dynamics.online, ..meta.config.clone() };
-    let changed = changed_fields(&saved, &cfg.dynamics);
+    let changed = forbidden_changes(&saved, &cfg.dynamics);
     if !changed.is_empty() {
         bail!(
             "the offline dynamics checkpoint {} was pretrained with other settings ({}); run `mosaud dynamics pretrain` with this config, or delete that folder",

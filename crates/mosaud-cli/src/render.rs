@@ -203,7 +203,7 @@ fn replay(a: &ReplayArgs) -> Result<()> {
 fn agent(a: &AgentArgs) -> Result<()> {
     anyhow::ensure!(a.episodes >= 1, "--episodes must be at least 1");
     let config = a.run.join("config.toml");
-    let cfg = mosaud_config::MosaudConfig::load(&config)?;
+    let cfg = mosaud_config::MosaudConfig::load(&config)?.with_component_precisions();
     let ckpt = a.run.join(mosaud_online::train::CHECKPOINT_DIR);
     let meta_path = ckpt.join(mosaud_online::checkpoint::META_FILE);
     let bytes =

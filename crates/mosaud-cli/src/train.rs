@@ -52,7 +52,7 @@ pub fn resolve(args: &TrainArgs) -> Result<MosaudConfig> {
             crate::dynamics::smoke_schedule(&mut cfg);
         }
     }
-    Ok(apply_sets(&cfg, &args.sets)?)
+    Ok(apply_sets(&cfg, &args.sets)?.with_component_precisions())
 }
 
 /// Generates `pretrain.dataset` when it is missing and names one of the generated datasets.

@@ -263,4 +263,16 @@ fn a_killed_and_resumed_planner_run_equals_an_uninterrupted_one() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("planner.cem.horizon"), "{err}");
+
+    // Another precision is not another run (fp32 weights and Adam state either way): the
+    // finished fp32 run continues in bf16 for 280 more env steps, saying what changed.
+    let more = ["--set", "online.planner=cem", "--set", "precision=bf16", "--set", "online.max_env_steps=1480"];
+    let out = mosaud().env("RUST_LOG", "info").args(train_args(root, "b", &more)).output().unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{text}");
+    let note = "resuming in another precision (sac.precision fp32 → bf16, explore.precision fp32 → bf16, dynamics.precision fp32 → bf16)";
+    assert!(text.contains(note), "{text}");
+    let meta: serde_json::Value = serde_json::from_str(&read(b.join("checkpoint/checkpoint.json"))).unwrap();
+    assert!(meta["env_step"].as_u64().is_some_and(|k| k >= 1480), "{meta}");
+    assert_eq!(meta["sac"]["precision"].as_str(), Some("bf16"));
 }

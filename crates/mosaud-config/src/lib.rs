@@ -23,6 +23,7 @@ use mosaud_base::ConfigError;
 use mosaud_dynamics::DynamicsConfig;
 use mosaud_env::KitchenConfig;
 use mosaud_explore::ExploreConfig;
+use mosaud_nn::precision::Precision;
 use mosaud_online::OnlineConfig;
 use mosaud_sac::SacConfig;
 use mosaud_skills::{PretrainConfig, SkillsConfig};
@@ -38,6 +39,12 @@ pub use planners::{PLANNERS, PlannerSection, build_planner, planning_settings};
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MosaudConfig {
+    /// The run's matmul precision (`"fp32"`, the reference; `"bf16"`: AMX, docs/precision.md):
+    /// the value of every component's `precision` key that its section leaves unset
+    /// (`[sac]`, `[explore]`, `[dynamics]`; the planner computes in its models' precisions).
+    /// Left out of saved configs while fp32.
+    #[serde(default, skip_serializing_if = "Precision::is_fp32")]
+    pub precision: Precision,
     /// `[env]`: the kitchen environment.
     #[serde(default)]
     pub env: KitchenConfig,
@@ -69,6 +76,17 @@ impl MosaudConfig {
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         mosaud_base::config::load_toml(path)
     }
+
+    /// The config with every unset component `precision` set to the run's `precision`; the
+    /// last step of resolving a config (after presets and `--set`s), so that
+    /// `--set precision=bf16` reaches each component whose section does not say otherwise.
+    pub fn with_component_precisions(mut self) -> Self {
+        let run = self.precision;
+        for key in [&mut self.sac.precision, &mut self.explore.precision, &mut self.dynamics.precision] {
+            key.get_or_insert(run);
+        }
+        self
+    }
 }
 
 #[cfg(test)]
@@ -83,6 +101,19 @@ mod tests {
         assert!(e.contains("configs/x.toml") && e.contains("skils"), "{e}");
         let e = parse_toml::<MosaudConfig>(p, "[pretrain]\nstep = 4").unwrap_err().to_string();
         assert!(e.contains("step"), "{e}");
+    }
+
+    #[test]
+    fn the_run_precision_fills_the_components_that_leave_theirs_unset() {
+        let p = Path::new("x.toml");
+        let c = parse_toml::<MosaudConfig>(p, "precision = \"bf16\"\n[sac]\nprecision = \"fp32\"").unwrap();
+        let c = c.with_component_precisions();
+        assert_eq!(c.sac.precision, Some(Precision::Fp32), "a component's own key wins");
+        assert_eq!((c.explore.precision, c.dynamics.precision), (Some(Precision::Bf16), Some(Precision::Bf16)));
+        let d = MosaudConfig::default().with_component_precisions();
+        assert_eq!([d.sac.precision(), d.explore.precision(), d.dynamics.precision()], [Precision::Fp32; 3]);
+        let e = parse_toml::<MosaudConfig>(p, "precision = \"fp16\"").unwrap_err().to_string();
+        assert!(e.contains("fp16") && e.contains("bf16"), "{e}");
     }
 
     #[test]

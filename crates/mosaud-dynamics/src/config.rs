@@ -3,7 +3,9 @@
 //! step 9, §10.1 first row). Every default is the reference's kitchen value; `offline` is the
 //! paper's addition, on by default, and `[dynamics.pretrain]` only matters when it is on.
 
+use mosaud_core::config::ResumeRules;
 use mosaud_nn::AdamConfig;
+use mosaud_nn::precision::Precision;
 use serde::{Deserialize, Serialize};
 
 /// The network, its optimiser and the two training switches.
@@ -42,6 +44,25 @@ pub struct DynamicsConfig {
     /// Offline pretraining (used when `offline` is on).
     #[serde(default)]
     pub pretrain: OfflinePretrainConfig,
+    /// Matmuls of D in `"fp32"` (the reference) or `"bf16"` (AMX; fp32 masters, Adam state
+    /// and checkpoints, so an fp32 offline checkpoint serves a bf16 run and back; fp32 on a
+    /// CPU without AMX). Unset: the run's `precision`, fp32 when D is built alone. Left out
+    /// of saved configs when unset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub precision: Option<Precision>,
+}
+
+impl DynamicsConfig {
+    /// The `precision` key, fp32 when unset.
+    pub fn precision(&self) -> Precision {
+        self.precision.unwrap_or_default()
+    }
+}
+
+/// `precision` changes only the rounding (fp32 weights and Adam state either way), so it may
+/// differ between D's offline checkpoint or a run's checkpoint and the config that continues.
+impl ResumeRules for DynamicsConfig {
+    const MAY_CHANGE_ON_RESUME: &'static [&'static str] = &["precision"];
 }
 
 /// `[dynamics.pretrain]`: supervised regression on labelled chunks with a held-out set of

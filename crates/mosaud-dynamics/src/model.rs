@@ -22,8 +22,9 @@
 use crate::config::{DynamicsConfig, InvalidDynamicsConfig};
 use mosaud_core::state::{Checkpointable, StateReader, var_store_tensors};
 use mosaud_core::{CheckpointError, Metrics, SkillBatch, SkillDynamics};
+use mosaud_nn::precision::Precision;
 use mosaud_nn::{Adam, Init, Mlp, MlpConfig};
-use tch::nn::{self, ModuleT};
+use tch::nn;
 use tch::{Device, Kind, Tensor};
 
 /// Rows per forward pass when measuring a large set ([`ResidualDynamics::mse`]), so that a
@@ -38,6 +39,8 @@ pub struct ResidualDynamics {
     vs: nn::VarStore,
     mlp: Mlp,
     adam: Adam,
+    /// What the matmuls compute in: `config.precision`, or fp32 where bf16 cannot run.
+    precision: Precision,
 }
 
 impl ResidualDynamics {
@@ -49,7 +52,8 @@ impl ResidualDynamics {
         let (input, output) = ((config.obs_dim + config.skill_dim) as i64, config.obs_dim as i64);
         let mlp = Mlp::new(&(vs.root() / "dynamics"), input, output, &mlp_cfg, Init::LecunNormal, Init::LecunNormal);
         let adam = Adam::new(&vs, config.adam.clone());
-        Ok(Self { config: config.clone(), vs, mlp, adam })
+        let precision = config.precision().resolve(device, "dynamics.precision");
+        Ok(Self { config: config.clone(), vs, mlp, adam, precision })
     }
 
     pub fn config(&self) -> &DynamicsConfig {
@@ -60,11 +64,16 @@ impl ResidualDynamics {
         self.vs.device()
     }
 
+    /// What the matmuls compute in: `config().precision` where it can run.
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
     /// Δ(s, ã) `[B,S]` for `s [B,S]`, `skill [B,Z]` (tanh space), with gradients; dropout is
     /// active when `train`.
     pub fn delta(&self, s: &Tensor, skill: &Tensor, train: bool) -> Tensor {
         self.check_inputs(s, skill);
-        self.mlp.forward_t(&Tensor::cat(&[s, skill], -1), train)
+        self.mlp.forward_in(&Tensor::cat(&[s, skill], -1), train, self.precision)
     }
 
     /// ŝ_{t+H} = s + Δ(s, ã) `[B,S]`, with gradients.

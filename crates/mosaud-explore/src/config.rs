@@ -5,7 +5,9 @@
 //! When the models start learning (RM from env step 5,000, RND from 10,000, §7.1) is the
 //! online loop's schedule, not a key here.
 
+use mosaud_core::config::ResumeRules;
 use mosaud_nn::AdamConfig;
+use mosaud_nn::precision::Precision;
 use serde::{Deserialize, Serialize};
 
 /// What the offline half of a SAC batch is relabelled with (the reference's
@@ -69,6 +71,23 @@ pub struct ExploreConfig {
     /// How offline rewards and masks are relabelled.
     #[serde(default = "d_relabel")]
     pub offline_relabel_type: RelabelType,
+    /// Matmuls of r̂, m̂ and both RND networks in `"fp32"` (the reference) or `"bf16"` (AMX;
+    /// fp32 masters, Adam state and checkpoints; fp32 on a CPU without AMX). Unset: the run's
+    /// `precision`, fp32 when the models are built alone. Left out of saved configs when unset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub precision: Option<Precision>,
+}
+
+impl ExploreConfig {
+    /// The `precision` key, fp32 when unset.
+    pub fn precision(&self) -> Precision {
+        self.precision.unwrap_or_default()
+    }
+}
+
+/// `precision` changes only the rounding (fp32 weights and Adam state either way).
+impl ResumeRules for ExploreConfig {
+    const MAY_CHANGE_ON_RESUME: &'static [&'static str] = &["precision"];
 }
 
 fn d_obs_dim() -> usize {

@@ -1,7 +1,8 @@
 //! The network shape r̂, m̂ and both RND networks share (`reference-algorithm.md` §4).
 
+use mosaud_nn::precision::Precision;
 use mosaud_nn::{Init, Mlp, MlpConfig};
-use tch::nn::{self, ModuleT};
+use tch::nn;
 use tch::{Device, Tensor};
 
 /// `[s ‖ ã] → Dense → ReLU → … → Dense → ReLU → Dense(out)`: ReLU after *every* hidden layer
@@ -11,6 +12,8 @@ use tch::{Device, Tensor};
 pub struct StateActionNet {
     vs: nn::VarStore,
     mlp: Mlp,
+    /// What the matmuls compute in (runnable here: [`Precision::resolve`]).
+    precision: Precision,
 }
 
 impl StateActionNet {
@@ -20,12 +23,18 @@ impl StateActionNet {
         let vs = nn::VarStore::new(device);
         let cfg = MlpConfig::relu(hidden);
         let mlp = Mlp::new(&(vs.root() / name), input, output, &cfg, Init::XAVIER_UNIFORM, Init::XAVIER_UNIFORM);
-        Self { vs, mlp }
+        Self { vs, mlp, precision: Precision::Fp32 }
     }
 
-    /// `s [B,S]`, `skill [B,Z]` (tanh space) → `[B,out]`, with gradients.
+    /// The same network computing in `precision` (which must be runnable here).
+    pub fn with_precision(self, precision: Precision) -> Self {
+        Self { precision, ..self }
+    }
+
+    /// `s [B,S]`, `skill [B,Z]` (tanh space) → `[B,out]` fp32, with gradients (to the fp32
+    /// masters in either precision: [`Mlp::forward_in`]).
     pub fn forward(&self, s: &Tensor, skill: &Tensor) -> Tensor {
-        self.mlp.forward_t(&Tensor::cat(&[s, skill], -1), false)
+        self.mlp.forward_in(&Tensor::cat(&[s, skill], -1), false, self.precision)
     }
 
     pub fn var_store(&self) -> &nn::VarStore {

@@ -51,8 +51,9 @@ impl RewardMaskModel {
     /// [`ExploreConfig::validate`].
     pub fn new(config: &ExploreConfig, device: Device) -> Self {
         let input = (config.obs_dim + config.skill_dim) as i64;
-        let reward = StateActionNet::new("reward", input, &config.reward_hidden, 1, device);
-        let mask = StateActionNet::new("mask", input, &config.mask_hidden, 1, device);
+        let precision = config.precision().resolve(device, "explore.precision");
+        let reward = StateActionNet::new("reward", input, &config.reward_hidden, 1, device).with_precision(precision);
+        let mask = StateActionNet::new("mask", input, &config.mask_hidden, 1, device).with_precision(precision);
         let reward_adam = Adam::new(reward.var_store(), config.reward_adam.clone());
         let mask_adam = Adam::new(mask.var_store(), config.mask_adam.clone());
         Self { config: config.clone(), reward, mask, reward_adam, mask_adam }

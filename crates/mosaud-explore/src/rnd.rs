@@ -29,8 +29,9 @@ impl Rnd {
     pub fn new(config: &ExploreConfig, device: Device) -> Self {
         let input = (config.obs_dim + config.skill_dim) as i64;
         let (hidden, features) = (&config.rnd_hidden, config.rnd_feature_dim);
-        let predictor = StateActionNet::new("predictor", input, hidden, features, device);
-        let mut target = StateActionNet::new("target", input, hidden, features, device);
+        let precision = config.precision().resolve(device, "explore.precision");
+        let predictor = StateActionNet::new("predictor", input, hidden, features, device).with_precision(precision);
+        let mut target = StateActionNet::new("target", input, hidden, features, device).with_precision(precision);
         target.var_store_mut().freeze();
         let adam = Adam::new(predictor.var_store(), config.rnd_adam.clone());
         Self { obs_dim: config.obs_dim, skill_dim: config.skill_dim, predictor, target, adam }

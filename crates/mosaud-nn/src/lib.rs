@@ -18,7 +18,8 @@
 //! - [`heap`]: keep freed tensor memory in the process (glibc `mallopt`), so eager op chains
 //!   on MiB-sized activations do not fault in fresh pages at every op.
 //! - [`precision`]: fp32 or bf16 matmuls (`Precision`, issue 20) and the run-time check for
-//!   the CPU's AMX-BF16 units that bf16 needs.
+//!   the CPU's AMX-BF16 units that bf16 needs; [`precision_check`]: comparing a network's bf16
+//!   path with its fp32 one against the rounding model (for the networks' tests).
 //! - [`subnormals`]: flush-to-zero mode of the calling thread for CPU training (subnormal
 //!   arithmetic is slow), switched in a small C shim.
 
@@ -30,6 +31,7 @@ pub mod mlp;
 pub mod omp;
 pub mod polyak;
 pub mod precision;
+pub mod precision_check;
 pub mod subnormals;
 pub mod tensor_memory;
 

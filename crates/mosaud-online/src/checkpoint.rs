@@ -112,6 +112,34 @@ impl OnlineRun {
         Ok(())
     }
 
+    /// Logs each component whose `precision` differs from the saved run's. Only the rounding
+    /// changes: weights and Adam state are fp32 in either precision.
+    fn note_precision_changes(&self, meta: &RunMeta) {
+        let dynamics_precision = |settings: Option<&serde_json::Value>| {
+            settings.and_then(|v| v["dynamics"]["precision"].as_str()).unwrap_or("fp32").to_string()
+        };
+        let now_planning = self.planning.as_ref().map(|p| &p.settings);
+        let pairs = [
+            ("sac", meta.sac.precision().name().to_string(), self.agent.config().precision().name().to_string()),
+            (
+                "explore",
+                meta.explore.precision().name().to_string(),
+                self.explore.reward.config().precision().name().to_string(),
+            ),
+            ("dynamics", dynamics_precision(meta.planning.as_ref()), dynamics_precision(now_planning)),
+        ];
+        let changes: Vec<String> = pairs
+            .iter()
+            .filter(|(_, saved, now)| saved != now)
+            .map(|(key, saved, now)| format!("{key}.precision {saved} → {now}"))
+            .collect();
+        if !changes.is_empty() {
+            tracing::info!(target: "mosaud_online",
+                "resuming in another precision ({}): the same fp32 weights and optimiser state, rounded differently from here on",
+                changes.join(", "));
+        }
+    }
+
     /// Continues from the checkpoint in `dir`, if there is one (`Ok(None)`: none, nothing
     /// changed). Refuses a checkpoint of other configs (up to the keys that may change on
     /// resume), another skill model or other data, naming what differs.
@@ -137,13 +165,9 @@ impl OnlineRun {
             forbidden_changes(&meta.online, &self.cfg).into_iter().map(|k| format!("online.{k}")).collect();
         changed.extend(changed_fields(&meta.env, &self.train_env_config()).into_iter().map(|k| format!("env.{k}")));
         changed.extend(forbidden_changes(&meta.sac, self.agent.config()).into_iter().map(|k| format!("sac.{k}")));
-        if meta.sac.precision != self.agent.config().precision {
-            // Only the rounding changes: weights and Adam state are fp32 in either precision.
-            tracing::info!(target: "mosaud_online", saved = ?meta.sac.precision, now = ?self.agent.config().precision,
-                "resuming in another `sac.precision`");
-        }
+        self.note_precision_changes(&meta);
         changed.extend(
-            changed_fields(&meta.explore, self.explore.reward.config()).into_iter().map(|k| format!("explore.{k}")),
+            forbidden_changes(&meta.explore, self.explore.reward.config()).into_iter().map(|k| format!("explore.{k}")),
         );
         // Wrapped in a struct: TOML has no top-level `None`. The settings' own keys are
         // `planner.*` and `dynamics.*`.
@@ -155,11 +179,12 @@ impl OnlineRun {
         changed.extend(
             changed_fields(&Settings { planning: &meta.planning }, &Settings { planning: &now })
                 .into_iter()
-                .map(|k| k.trim_start_matches("planning.").to_string()),
+                .map(|k| k.trim_start_matches("planning.").to_string())
+                .filter(|k| k != "dynamics.precision"),
         );
         if !changed.is_empty() {
             return Err(mismatch(format!(
-                "{} differ from the values saved in {} (only online.{} and sac.{} may change on resume)",
+                "{} differ from the values saved in {} (only online.{}, sac.{}, explore.precision and dynamics.precision may change on resume)",
                 changed.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", "),
                 meta_path.display(),
                 <OnlineConfig as mosaud_base::config::ResumeRules>::MAY_CHANGE_ON_RESUME.join(", online."),

@@ -37,7 +37,7 @@ impl SacAgent {
     /// CPU without AMX runs in fp32, with a note on stderr ([`Precision::resolve`]); the
     /// draws and the parameters are the same in either precision.
     pub fn new(config: &SacConfig, device: Device) -> Self {
-        let precision = config.precision.resolve(device, "sac.precision");
+        let precision = config.precision().resolve(device, "sac.precision");
         let (s, z) = (config.obs_dim as i64, config.skill_dim as i64);
         let actor_vs = VarStore::new(device);
         let actor = Actor::new(&actor_vs.root(), s, z, &config.actor_hidden, (config.log_std_min, config.log_std_max))

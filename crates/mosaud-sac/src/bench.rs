@@ -113,7 +113,7 @@ pub(crate) fn agents(config: &SacConfig, opts: &BenchOptions) -> (Vec<SacAgent>,
         .iter()
         .map(|&precision| {
             tch::manual_seed(0);
-            SacAgent::new(&SacConfig { precision, ..config.clone() }, opts.device)
+            SacAgent::new(&SacConfig { precision: Some(precision), ..config.clone() }, opts.device)
         })
         .collect();
     let batches = (0..opts.utd.max(1))

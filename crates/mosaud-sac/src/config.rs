@@ -62,9 +62,10 @@ pub struct SacConfig {
     pub temperature_adam: AdamConfig,
     /// Matmuls of the actor and critics in `"fp32"` (the reference) or `"bf16"` (AMX units;
     /// fp32 master weights, optimiser state and checkpoints; falls back to fp32 on a CPU
-    /// without AMX). Left out of saved configs while fp32, so those read as before.
-    #[serde(default, skip_serializing_if = "Precision::is_fp32")]
-    pub precision: Precision,
+    /// without AMX). Unset: the run's `precision` (mosaud-config fills it in), fp32 when the
+    /// agent is built alone; an unset key is left out of saved configs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub precision: Option<Precision>,
 }
 
 fn d_obs_dim() -> usize {
@@ -110,6 +111,13 @@ fn d_adam() -> AdamConfig {
 impl Default for SacConfig {
     fn default() -> Self {
         toml::from_str("").expect("every field has a default")
+    }
+}
+
+impl SacConfig {
+    /// The `precision` key, fp32 when unset.
+    pub fn precision(&self) -> Precision {
+        self.precision.unwrap_or_default()
     }
 }
 
@@ -192,10 +200,10 @@ mod tests {
     fn precision_defaults_to_fp32_saves_as_before_and_may_change_on_resume() {
         use mosaud_core::config::forbidden_changes;
         let fp32 = SacConfig::default();
-        assert_eq!(fp32.precision, Precision::Fp32);
+        assert_eq!((fp32.precision, fp32.precision()), (None, Precision::Fp32));
         assert!(!toml::to_string(&fp32).unwrap().contains("precision"));
         let bf16: SacConfig = toml::from_str("precision = \"bf16\"").unwrap();
-        assert_eq!(bf16.precision, Precision::Bf16);
+        assert_eq!(bf16.precision(), Precision::Bf16);
         assert_eq!(toml::from_str::<SacConfig>(&toml::to_string(&bf16).unwrap()).unwrap(), bf16);
         let e = toml::from_str::<SacConfig>("precision = \"fp16\"").unwrap_err().to_string();
         assert!(e.contains("precision") && e.contains("bf16"), "{e}");

@@ -27,7 +27,7 @@ fn learns(precision: Precision) {
         actor_adam: fast.clone(),
         critic_adam: fast.clone(),
         temperature_adam: fast,
-        precision,
+        precision: Some(precision),
         obs_dim: 4,
         skill_dim: 2,
         actor_hidden: vec![32, 32],

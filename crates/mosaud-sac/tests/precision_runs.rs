@@ -16,7 +16,7 @@ fn config(precision: Precision) -> SacConfig {
         skill_dim: 2,
         actor_hidden: vec![64, 64],
         critic_hidden: vec![64, 64],
-        precision,
+        precision: Some(precision),
         ..SacConfig::default()
     }
 }
