@@ -32,7 +32,8 @@ pub struct TrainArgs {
     #[arg(long, value_enum)]
     pub preset: Option<TrainPreset>,
     /// Override any config key by its path, after the preset: `--set sac.tau=0.01
-    /// --set online.seed=2`. Repeatable; an unknown key is refused by name.
+    /// --set online.seed=2`. Repeatable; an unknown key is refused by name. `--set
+    /// precision=bf16` runs every network's matmuls on the CPU's AMX units (docs/precision.md).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
 }
