@@ -58,7 +58,7 @@ fn pretrain(args: &TrainArgs) -> Result<()> {
     let cfg = resolve(args)?;
     let source = args.config.display().to_string();
     cfg.dynamics.validate().with_context(|| format!("config {source}"))?;
-    let prepared = prepare_skills(&cfg, &source)?;
+    let prepared = prepare_skills(&cfg, &source, None)?;
     pretrain_offline_dynamics(&cfg, &prepared)?;
     Ok(())
 }

@@ -140,7 +140,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     }
     // Report on the skills as they are: never pretrain them further here.
     cfg.pretrain.steps = cfg.pretrain.steps.min(skill_meta.step);
-    let prepared = prepare_skills(&cfg, &source)?;
+    let prepared = prepare_skills(&cfg, &source, None)?;
     let models = load_variants(sources, &prepared)?;
     let (ds, h) = (&prepared.dataset, prepared.vae.horizon());
     let starts = mosaud_skills::labels::label_starts(ds, prepared.vae.config());

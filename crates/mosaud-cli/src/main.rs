@@ -11,6 +11,7 @@ mod pretrain;
 mod render;
 mod sac;
 mod skills;
+mod stop_signals;
 mod subnormal_mode;
 mod train;
 

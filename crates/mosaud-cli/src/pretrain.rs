@@ -7,8 +7,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use mosaud_config::MosaudConfig;
 use mosaud_skills::{Preset, Pretrainer};
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Named run sizes (they override `pretrain.steps`, `batch_size`, `log_every`,
 /// `checkpoint_every`).
@@ -67,34 +65,19 @@ pub fn run(args: &PretrainArgs) -> Result<()> {
     if let Some(s) = args.steps {
         p.steps = s;
     }
-    // As in `mosaud train`: a first SIGINT/SIGTERM asks for a stop at the next checkpoint
-    // step, a second one ends the process at once (the last checkpoint stays as it is).
-    let (interrupt, terminate) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
-    for (signal, flag, code) in
-        [(signal_hook::consts::SIGINT, &interrupt, 130), (signal_hook::consts::SIGTERM, &terminate, 143)]
-    {
-        signal_hook::flag::register_conditional_shutdown(signal, code, flag.clone())?;
-        signal_hook::flag::register(signal, flag.clone())?;
-    }
-    let stop = || interrupt.load(Ordering::SeqCst) || terminate.load(Ordering::SeqCst);
-    let (_, stopped) = pretrain_until(&cfg, &args.config.display().to_string(), &stop)?;
+    // A first SIGINT/SIGTERM asks for a stop at the next checkpoint step.
+    let signals = crate::stop_signals::StopSignals::install()?;
+    let (_, stopped) = pretrain_until(&cfg, &args.config.display().to_string(), &|| signals.requested())?;
     if stopped {
-        std::process::exit(if terminate.load(Ordering::SeqCst) { 143 } else { 130 });
+        std::process::exit(signals.exit_code());
     }
     Ok(())
 }
 
-/// Pretrains (or resumes pretraining) as `cfg` says, with a progress bar; returns the
-/// checkpoint folder. `source` names where the config came from, for messages. Signals keep
-/// their default action here (`train` and `dynamics pretrain` call it before their own
-/// handlers); a kill loses at most the steps since the last checkpoint.
-pub fn run_pretraining(cfg: &MosaudConfig, source: &str) -> Result<PathBuf> {
-    Ok(pretrain_until(cfg, source, &|| false)?.0)
-}
-
-/// [`run_pretraining`] that stops at the first checkpoint step after `stop()` turns true;
-/// returns the checkpoint folder and whether it stopped before `pretrain.steps`.
-fn pretrain_until(cfg: &MosaudConfig, source: &str, stop: &dyn Fn() -> bool) -> Result<(PathBuf, bool)> {
+/// Pretrains (or resumes pretraining) as `cfg` says, with a progress bar, and stops at the
+/// first checkpoint step after `stop()` turns true; returns the checkpoint folder and whether
+/// it stopped before `pretrain.steps`. `source` names where the config came from, for messages.
+pub fn pretrain_until(cfg: &MosaudConfig, source: &str, stop: &dyn Fn() -> bool) -> Result<(PathBuf, bool)> {
     let ctx = |field: &str| format!("config {source}: {field}");
     cfg.skills.validate().map_err(anyhow::Error::from).with_context(|| ctx("[skills]"))?;
     cfg.pretrain.validate().map_err(anyhow::Error::from).with_context(|| ctx("[pretrain]"))?;

@@ -226,7 +226,7 @@ fn agent(a: &AgentArgs) -> Result<()> {
     if planner.is_some() && cfg.dynamics.offline && !crate::dynamics::dynamics_dir(&cfg).exists() {
         bail!("the run's dynamics checkpoint {} is missing", crate::dynamics::dynamics_dir(&cfg).display());
     }
-    let prepared = crate::train::prepare_skills(&cfg, &config.display().to_string())?;
+    let prepared = crate::train::prepare_skills(&cfg, &config.display().to_string(), None)?;
     let planning = crate::train::planning(&cfg, planner, &prepared)?;
     let crate::train::PreparedSkills { vae, provenance, offline, .. } = prepared;
     let model = mosaud_env::load_shared_model().context("loading the kitchen model (run `cargo xtask setup`)")?;

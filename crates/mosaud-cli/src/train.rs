@@ -2,6 +2,7 @@
 //! skills when they are missing, then trains online in `online.out_dir`, resuming a run that
 //! is there.
 
+use crate::stop_signals::StopSignals;
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use mosaud_config::{MosaudConfig, apply_sets};
@@ -87,7 +88,11 @@ pub struct PreparedSkills {
 
 /// Generates the dataset and pretrains the skills when they are missing, then loads the skill
 /// model and the (cached) labels of every chunk. `source` names the config in errors.
-pub fn prepare_skills(cfg: &MosaudConfig, source: &str) -> Result<PreparedSkills> {
+///
+/// With `signals`, a SIGINT/SIGTERM during that pretraining stops it at its next checkpoint
+/// step and ends the process (exit 130/143; the same command continues); without, a signal
+/// keeps its default action and loses at most the steps since the last checkpoint.
+pub fn prepare_skills(cfg: &MosaudConfig, source: &str, signals: Option<&StopSignals>) -> Result<PreparedSkills> {
     ensure_dataset(cfg)?;
     let skills_dir = cfg.pretrain.out_dir.join(mosaud_skills::trainer::CHECKPOINT_DIR);
     let pretrained = mosaud_skills::checkpoint::read_meta(&skills_dir)?.map_or(0, |m| m.step);
@@ -97,7 +102,14 @@ pub fn prepare_skills(cfg: &MosaudConfig, source: &str) -> Result<PreparedSkills
             skills_dir.display(),
             cfg.pretrain.steps
         );
-        crate::pretrain::run_pretraining(cfg, source)?;
+        let (dir, stopped) = crate::pretrain::pretrain_until(cfg, source, &|| signals.is_some_and(|s| s.requested()))?;
+        if let Some(s) = signals.filter(|_| stopped) {
+            eprintln!(
+                "stopped during the skill pretraining, at its checkpoint in {}; run the same command to continue",
+                dir.display()
+            );
+            std::process::exit(s.exit_code());
+        }
     }
     // Before any torch work, so that libtorch's worker threads start with this mode.
     crate::subnormal_mode::set(cfg.pretrain.flush_subnormals, "`pretrain.flush_subnormals`");
@@ -150,7 +162,10 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     // MoSAUD: the planner `online.planner` names (checked before any long work) and the
     // dynamics model it plans with.
     let planner = mosaud_config::build_planner(&cfg).with_context(|| format!("config {source}"))?;
-    let prepared = prepare_skills(&cfg, &source)?;
+    // Installed before any long work: the skill pretraining that may come first stops at its
+    // next checkpoint too. Online, a first signal stops at the next episode end.
+    let signals = StopSignals::install()?;
+    let prepared = prepare_skills(&cfg, &source, Some(&signals))?;
     let planning = planning(&cfg, planner, &prepared)?;
     let PreparedSkills { vae, provenance, offline, .. } = prepared;
     let model = load_shared_model().context("loading the kitchen model (run `cargo xtask setup`)")?;
@@ -172,21 +187,12 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     if let Some(m) = &resumed {
         eprintln!("resuming {} at env step {} (skill step {})", run_dir.display(), m.env_step, m.skill_step);
     }
-    let (interrupt, terminate) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
-    // A first SIGINT/SIGTERM asks for a stop at the next episode end; a second one ends the
-    // process at once (the last checkpoint stays as it is).
-    for (signal, flag, code) in
-        [(signal_hook::consts::SIGINT, &interrupt, 130), (signal_hook::consts::SIGTERM, &terminate, 143)]
-    {
-        signal_hook::flag::register_conditional_shutdown(signal, code, flag.clone())?;
-        signal_hook::flag::register(signal, flag.clone())?;
-    }
     let stop = Arc::new(AtomicBool::new(false));
     let finish = {
         let bar = progress_bar(cfg.online.max_env_steps, run.counters().env_step);
         let started = (std::time::Instant::now(), run.counters().env_step);
         let mut on_step = |p: &mosaud_online::Progress| {
-            let signalled = interrupt.load(Ordering::SeqCst) || terminate.load(Ordering::SeqCst);
+            let signalled = signals.requested();
             if signalled && !stop.swap(true, Ordering::SeqCst) {
                 bar.println("stop requested: finishing this episode, then writing a checkpoint");
             }
@@ -202,7 +208,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     report(&run_dir, finish, run.counters().env_step);
     match finish {
         Finish::Done => Ok(()),
-        Finish::Stopped => std::process::exit(if terminate.load(Ordering::SeqCst) { 143 } else { 130 }),
+        Finish::Stopped => std::process::exit(signals.exit_code()),
     }
 }
 

@@ -1,6 +1,6 @@
 //! Killed at points spread over their progress and run again, `mosaud data generate`,
 //! `mosaud pretrain` and `mosaud dynamics pretrain` end with what an uninterrupted run writes
-//! (`train` is `train_resume.rs`'s), and no kill leaves a half-written file under a name a
+//! (`train` online is `train_resume.rs`'s; its skill pretraining is here), and no kill leaves a half-written file under a name a
 //! reader opens. What each promises, and so what is compared:
 //!
 //! - `data generate` writes its file once, at the end, atomically, and has nothing to resume:
@@ -131,6 +131,42 @@ fn pretrain_killed_or_stopped_resumes_to_the_uninterrupted_weights() {
             assert_eq!(&x[1..4], &y[1..4], "train terms of the row at step {to}");
         }
     }
+}
+
+/// `mosaud train` pretrains the skills first when they are missing (the README's main
+/// command); a SIGINT then stops that pretraining at its next checkpoint step, as `mosaud
+/// pretrain` does, and the same command continues from there.
+#[test]
+fn train_stopped_in_its_skill_pretraining_keeps_the_checkpoint_and_continues() {
+    let dir = tempfile::tempdir().unwrap();
+    let pretrain_dir = dir.path().join("pretrain");
+    let train = || {
+        let mut c = mosaud();
+        c.env("RUST_LOG", "warn,mosaud=info");
+        c.args(["train", "--config"]).arg(config()).args(["--preset", "smoke"]);
+        c.args(sets(dataset(), &pretrain_dir));
+        for set in ["pretrain.steps=90", "pretrain.checkpoint_every=15", "pretrain.log_every=10"] {
+            c.args(["--set", set]);
+        }
+        c.arg("--set").arg(format!("online.out_dir={}", dir.path().join("run").display()));
+        c
+    };
+    let mut w = Watched::spawn(&mut train());
+    w.wait_until("step 20", |w| {
+        w.stderr().iter().any(|l| l.contains("start_step")) && logged_step(&pretrain_dir) >= 20
+    });
+    let at = logged_step(&pretrain_dir);
+    let (status, err) = w.signal(libc::SIGINT);
+    assert_eq!(status.code(), Some(130), "{status}\n{}", err.join("\n"));
+    assert!(err.iter().any(|l| l.contains("stopped during the skill pretraining")), "{}", err.join("\n"));
+    let saved = step(&skill_checkpoint(&pretrain_dir));
+    assert!(saved.is_multiple_of(15) && saved >= at && saved < 90, "stopped at the next checkpoint: {at} → {saved}");
+    assert!(!dir.path().join("run").exists(), "the online phase had not started");
+
+    let out = run_ok(&mut train());
+    assert!(out.contains("resumed pretraining"), "{out}");
+    assert_eq!(step(&skill_checkpoint(&pretrain_dir)), 90);
+    assert!(dir.path().join("run/eval.csv").exists(), "then it trained online");
 }
 
 #[test]
