@@ -1,4 +1,5 @@
-//! Disjoint mutable rows of one `f32` buffer, handed out to several threads at once.
+//! Disjoint mutable rows of one buffer (of `f32` by default, or `bf16` bits), handed out to
+//! several threads at once.
 //!
 //! Why: the fused loops (the CPU Adam update, the GRU cells) write rows of several buffers from
 //! the threads of one parallel region, each thread its own rows. Plain `&mut [f32]` borrows
@@ -12,51 +13,58 @@
 use std::marker::PhantomData;
 use std::ptr::NonNull;
 
-/// Mutable rows of a buffer of `f32`, valid for `'a`. `Copy`, `Send` and `Sync`: copies and
-/// threads all see the same memory, and [`RawRows::row`]'s contract keeps the rows they take
-/// disjoint.
-#[derive(Clone, Copy, Debug)]
-pub struct RawRows<'a> {
-    base: NonNull<f32>,
+/// Mutable rows of a buffer of `T` (plain data: `f32`, [`crate::bf16::Bf16`]), valid for
+/// `'a`. `Copy`, `Send` and `Sync`: copies and threads all see the same memory, and
+/// [`RawRows::row`]'s contract keeps the rows they take disjoint.
+#[derive(Debug)]
+pub struct RawRows<'a, T = f32> {
+    base: NonNull<T>,
     len: usize,
-    _memory: PhantomData<&'a mut [f32]>,
+    _memory: PhantomData<&'a mut [T]>,
 }
 
-// SAFETY: a RawRows is a pointer and a length into memory it borrows mutably for 'a (like a
-// `&'a mut [f32]`, which is Send and Sync). Every access goes through the unsafe `row`, whose
-// contract forbids overlapping live rows, so sharing it between threads adds no data race that
-// `row`'s caller has not excluded.
-unsafe impl Send for RawRows<'_> {}
-// SAFETY: as for Send.
-unsafe impl Sync for RawRows<'_> {}
+impl<T> Clone for RawRows<'_, T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for RawRows<'_, T> {}
 
-impl<'a> RawRows<'a> {
+// SAFETY: a RawRows is a pointer and a length into memory it borrows mutably for 'a (like a
+// `&'a mut [T]`, which is Send and Sync for Send + Sync T). Every access goes through the
+// unsafe `row`, whose contract forbids overlapping live rows, so sharing it between threads
+// adds no data race that `row`'s caller has not excluded.
+unsafe impl<T: Send + Sync> Send for RawRows<'_, T> {}
+// SAFETY: as for Send.
+unsafe impl<T: Send + Sync> Sync for RawRows<'_, T> {}
+
+impl<'a, T> RawRows<'a, T> {
     /// Rows of `s`, which stays mutably borrowed (untouchable except through the rows) for `'a`.
-    pub fn from_mut_slice(s: &'a mut [f32]) -> Self {
+    pub fn from_mut_slice(s: &'a mut [T]) -> Self {
         let len = s.len();
         Self { base: NonNull::from(s).cast(), len, _memory: PhantomData }
     }
 
-    /// Rows of the `len` floats at `ptr`.
+    /// Rows of the `len` elements at `ptr`.
     ///
     /// # Safety
-    /// - When `len > 0`: `ptr` is non-null, aligned for `f32`, and points to `len` initialised
-    ///   floats of one allocation that stays allocated (neither freed nor moved) for `'a`.
+    /// - When `len > 0`: `ptr` is non-null, aligned for `T`, and points to `len` initialised
+    ///   elements of one allocation that stays allocated (neither freed nor moved) for `'a`.
     ///   When `len == 0`, `ptr` is ignored (it may be null).
-    /// - `len * 4 <= isize::MAX`.
+    /// - `len * size_of::<T>() <= isize::MAX`.
     /// - For `'a`, that memory is read or written only through rows of this value, except
     ///   where no row overlapping the access is live.
-    pub unsafe fn from_raw_parts(ptr: *mut f32, len: usize) -> Self {
+    pub unsafe fn from_raw_parts(ptr: *mut T, len: usize) -> Self {
         if len == 0 {
             return Self { base: NonNull::dangling(), len: 0, _memory: PhantomData };
         }
         let base = NonNull::new(ptr).expect("RawRows::from_raw_parts: null pointer with a non-zero length");
-        assert!(base.as_ptr().is_aligned(), "RawRows::from_raw_parts: pointer not aligned for f32");
-        assert!(len <= isize::MAX as usize / size_of::<f32>(), "RawRows::from_raw_parts: length {len} too large");
+        assert!(base.as_ptr().is_aligned(), "RawRows::from_raw_parts: pointer not aligned");
+        assert!(len <= isize::MAX as usize / size_of::<T>().max(1), "RawRows::from_raw_parts: length {len} too large");
         Self { base, len, _memory: PhantomData }
     }
 
-    /// Number of f32 entries.
+    /// Number of entries.
     pub fn len(&self) -> usize {
         self.len
     }
@@ -73,11 +81,11 @@ impl<'a> RawRows<'a> {
     /// While the returned slice lives, no other live reference (another row, a slice of the
     /// same memory) may overlap `[off, off + len)`, on this thread or any other.
     #[allow(clippy::mut_from_ref)] // the point of the type; exclusivity is the contract above
-    pub unsafe fn row(&self, off: usize, len: usize) -> &'a mut [f32] {
+    pub unsafe fn row(&self, off: usize, len: usize) -> &'a mut [T] {
         let end =
             off.checked_add(len).unwrap_or_else(|| panic!("RawRows::row: offset {off} + length {len} overflows usize"));
         assert!(end <= self.len, "RawRows::row: rows {off}..{end} out of bounds for length {}", self.len);
-        // SAFETY: `off..end` lies inside the `self.len` floats at `base` (checked above), which
+        // SAFETY: `off..end` lies inside the `self.len` elements at `base` (checked above), which
         // are valid for 'a (`from_mut_slice`'s borrow or `from_raw_parts`' contract); for an
         // empty row at a dangling `base`, `add(0)` and a zero length are allowed. No other live
         // reference overlaps the range (this function's contract).
@@ -136,7 +144,7 @@ mod tests {
         // SAFETY: empty rows overlap nothing.
         assert!(unsafe { rows.row(0, 0) }.is_empty());
         // SAFETY: a null pointer is allowed with a zero length.
-        let rows = unsafe { RawRows::from_raw_parts(std::ptr::null_mut(), 0) };
+        let rows = unsafe { RawRows::from_raw_parts(std::ptr::null_mut::<f32>(), 0) };
         assert_eq!(rows.len(), 0);
         // SAFETY: as above.
         assert!(unsafe { rows.row(0, 0) }.is_empty());
@@ -183,6 +191,6 @@ mod tests {
     #[should_panic(expected = "null pointer")]
     fn a_null_pointer_with_a_length_panics() {
         // SAFETY: panics before anything is read.
-        let _ = unsafe { RawRows::from_raw_parts(std::ptr::null_mut(), 3) };
+        let _ = unsafe { RawRows::from_raw_parts(std::ptr::null_mut::<f32>(), 3) };
     }
 }

@@ -5,6 +5,8 @@
 //!
 //! - [`init`]: Flax/JAX initialisers (xavier-uniform, variance scaling, lecun-normal).
 //! - [`mlp`]: a configurable MLP (hidden sizes, activation, LayerNorm with eps, dropout).
+//! - [`norm_relu`]: the critic ensemble's LayerNorm + per-member affine + ReLU in one pass,
+//!   in place, for inference (f32 or bf16).
 //! - [`adam`]: Adam/AdamW with checkpointable state, golden-tested against torch.
 //! - [`lr_schedule`]: learning-rate factors by step (constant, as the reference, or a decay).
 //! - [`polyak`]: Polyak averaging of weights (EMA of a model; SAC's target networks).
@@ -28,6 +30,7 @@ pub mod heap;
 pub mod init;
 pub mod lr_schedule;
 pub mod mlp;
+pub mod norm_relu;
 pub mod omp;
 pub mod polyak;
 pub mod precision;

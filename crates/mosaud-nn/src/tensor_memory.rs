@@ -13,6 +13,7 @@
 
 use tch::{Device, Kind, Tensor};
 
+pub use mosaud_kernels::bf16::Bf16;
 pub use mosaud_kernels::raw_rows::RawRows;
 
 /// Whether `t` is f32 on the CPU (what the fast paths handle).
@@ -23,21 +24,27 @@ pub fn is_cpu_f32(t: &Tensor) -> bool {
 /// Pointer and length of a contiguous f32 CPU tensor's elements; `None` when it has none (the
 /// pointer may then be null and must not be used). Panics unless contiguous, f32, CPU, aligned.
 fn memory(t: &Tensor) -> Option<(*mut f32, usize)> {
+    memory_of::<f32>(t, Kind::Float, "f32")
+}
+
+/// [`memory`] for elements of `kind` (called `name` in messages), stored as `T` (of `kind`'s size).
+fn memory_of<T>(t: &Tensor, kind: Kind, name: &str) -> Option<(*mut T, usize)> {
     assert!(
-        t.is_contiguous() && is_cpu_f32(t),
-        "tensor memory: expected a contiguous f32 CPU tensor, got {:?} {:?} (contiguous: {})",
+        t.is_contiguous() && t.device() == Device::Cpu && t.kind() == kind,
+        "tensor memory: expected a contiguous {name} CPU tensor, got {:?} {:?} (contiguous: {})",
         t.kind(),
         t.device(),
         t.is_contiguous()
     );
+    assert_eq!(size_of::<T>(), kind.elt_size_in_bytes(), "tensor memory: {kind:?} is not stored as this type");
     let len = t.numel();
     if len == 0 {
         return None;
     }
-    let ptr = t.data_ptr() as *mut f32;
+    let ptr = t.data_ptr() as *mut T;
     assert!(
         !ptr.is_null() && ptr.is_aligned(),
-        "tensor memory: data pointer {ptr:p} of {len} floats is null or misaligned"
+        "tensor memory: data pointer {ptr:p} of {len} {name} values is null or misaligned"
     );
     Some((ptr, len))
 }
@@ -101,6 +108,24 @@ pub unsafe fn raw_rows(t: &Tensor) -> RawRows<'_> {
     }
 }
 
+/// [`raw_rows`] of a contiguous bf16 CPU tensor (panics otherwise), as [`Bf16`] bits.
+///
+/// # Safety
+/// As for [`raw_rows`]: until the last use of the result and of every row taken from it,
+/// `t`'s storage is read or written only through those rows, except where no live row overlaps
+/// the access; and it is not resized, replaced or freed through any handle.
+pub unsafe fn raw_rows_bf16(t: &Tensor) -> RawRows<'_, Bf16> {
+    match memory_of::<Bf16>(t, Kind::BFloat16, "bf16") {
+        // SAFETY: `ptr` points to `len` aligned, initialised 2-byte values (checked in
+        // `memory_of`, `Bf16` is `repr(transparent)` over `u16`, the storage of torch's
+        // BFloat16) of a CPU allocation the borrow of `t` keeps alive; exclusivity and no
+        // reallocation are this function's contract, passed on.
+        Some((ptr, len)) => unsafe { RawRows::from_raw_parts(ptr, len) },
+        // SAFETY: a zero length; the pointer is not used.
+        None => unsafe { RawRows::from_raw_parts(std::ptr::null_mut::<Bf16>(), 0) },
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -118,6 +143,28 @@ mod tests {
         let row1 = t.select(0, 1);
         // SAFETY: nothing writes to the storage while the slice lives.
         assert_eq!(unsafe { f32_slice(&row1) }, &[3.0, 9.0]);
+    }
+
+    #[test]
+    fn bf16_rows_see_torch_bfloat16_memory_and_other_kinds_are_refused() {
+        let t = Tensor::from_slice(&[1.0f32, -2.5, 0.1]).to_kind(Kind::BFloat16);
+        // SAFETY: the rows are the only access to `t` while they live.
+        unsafe {
+            let rows = raw_rows_bf16(&t);
+            let r = rows.row(0, 3);
+            assert_eq!((r[0].to_f32(), r[1].to_f32()), (1.0, -2.5));
+            assert_eq!(r[2], Bf16::from_f32(0.1), "torch rounds to nearest even, as Bf16::from_f32");
+            r[1] = Bf16::from_f32(4.0);
+        }
+        assert_eq!(t.double_value(&[1]), 4.0);
+        // SAFETY: not reached: a kind check fails first.
+        let f32_tensor = Tensor::ones([2], (Kind::Float, Device::Cpu));
+        let e = std::panic::catch_unwind(|| unsafe { raw_rows_bf16(&f32_tensor).len() });
+        assert!(e.is_err(), "an f32 tensor is not bf16 memory");
+        // SAFETY: as above.
+        let transposed = Tensor::ones([2, 3], (Kind::BFloat16, Device::Cpu)).tr();
+        let e = std::panic::catch_unwind(|| unsafe { raw_rows_bf16(&transposed).len() });
+        assert!(e.is_err(), "a transposed view is not contiguous");
     }
 
     #[test]

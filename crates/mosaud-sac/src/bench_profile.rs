@@ -6,8 +6,8 @@
 use crate::bench::{BenchOptions, Timing, agents, time};
 use crate::config::SacConfig;
 use crate::update::critic_target;
-use mosaud_nn::polyak_update;
 use mosaud_nn::precision::cast;
+use mosaud_nn::{norm_relu, polyak_update};
 use tch::{Kind, Tensor};
 
 /// One row: what was timed, and its timing in each precision of the options.
@@ -74,6 +74,8 @@ fn op_rows(config: &SacConfig, opts: &BenchOptions, params: &[Vec<Tensor>; 2], k
     let (x, weight, row) =
         (Tensor::randn([e, b, w], f32), Tensor::randn([e, w, w], f32), Tensor::randn([e, 1, w], f32));
     let inputs: Vec<[Tensor; 3]> = kinds.iter().map(|&k| [cast(&x, k), cast(&weight, k), cast(&row, k)]).collect();
+    // Its own copies: the fused pass writes its input.
+    let fused: Vec<Tensor> = inputs.iter().map(|[x, ..]| x.copy()).collect();
     type Op<'a> = Box<dyn Fn(usize) + 'a>;
     let ops: Vec<(String, Op)> = vec![
         (casts("critic", &params[0]), Box::new(|k| params[0].iter().for_each(|t| drop(cast(t, kinds[k]))))),
@@ -98,6 +100,14 @@ fn op_rows(config: &SacConfig, opts: &BenchOptions, params: &[Vec<Tensor>; 2], k
             Box::new(|k| {
                 let [x, _, r] = &inputs[k];
                 (0..hidden).for_each(|_| drop(r.addcmul(x, r).relu_()));
+            }),
+        ),
+        (
+            format!("op: fused LayerNorm + affine + ReLU, in place, no grad [{e},{b},{w}] ×{hidden}"),
+            Box::new(|k| {
+                tch::no_grad(|| {
+                    (0..hidden).for_each(|_| norm_relu::norm_scale_shift_relu_(&fused[k], &row, &row, 1e-6))
+                })
             }),
         ),
     ];

@@ -14,6 +14,7 @@
 //! the same error (docs/precision.md).
 
 use mosaud_nn::Precision;
+use mosaud_nn::norm_relu;
 use mosaud_nn::precision::cast;
 use tch::nn::{self, Init};
 use tch::{Kind, Tensor};
@@ -95,13 +96,21 @@ impl CriticEnsemble {
         for (i, (w, b)) in self.weights.iter().zip(&self.biases).enumerate() {
             h = pick(b).baddbmm(&h, &pick(w), 1.0, 1.0);
             if i < last {
-                if let Some((scale, offset)) = self.norms.get(i) {
-                    let width = h.size()[2];
-                    let normed = h.layer_norm([width], None::<Tensor>, None::<Tensor>, self.eps, false);
-                    // Per-member scale and offset in one pass (torch's LayerNorm shares them).
-                    h = pick(offset).addcmul(&normed, &pick(scale));
+                match self.norms.get(i) {
+                    // bf16 without autograd (the planner's terminal value, the critic targets):
+                    // one fused pass from the fp32 masters instead of three converting ones.
+                    Some((scale, offset)) if self.kind == Kind::BFloat16 && norm_relu::applies(&h) => {
+                        let pick32 = |t: &Tensor| members.map_or_else(|| t.shallow_clone(), |m| t.index_select(0, m));
+                        norm_relu::norm_scale_shift_relu_(&h, &pick32(scale), &pick32(offset), self.eps);
+                    }
+                    Some((scale, offset)) => {
+                        let width = h.size()[2];
+                        let normed = h.layer_norm([width], None::<Tensor>, None::<Tensor>, self.eps, false);
+                        // Per-member scale and offset in one pass (torch's LayerNorm shares them).
+                        h = pick(offset).addcmul(&normed, &pick(scale)).relu_();
+                    }
+                    None => h = h.relu_(),
                 }
-                h = h.relu_();
             }
         }
         cast(&h.squeeze_dim(-1), Kind::Float)

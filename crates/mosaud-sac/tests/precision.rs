@@ -182,3 +182,30 @@ fn actor_in_bf16_matches_fp32_within_the_rounding_model() {
     let (skill, log_prob) = d16.sample_with_noise(&eps);
     assert_eq!((skill.kind(), log_prob.kind()), (Kind::Float, Kind::Float));
 }
+
+/// Without autograd (the planner's terminal value, the critic targets) the bf16 critics take
+/// one fused LayerNorm + affine + ReLU pass from the fp32 masters (`mosaud_nn::norm_relu`):
+/// fewer roundings than the eager chain, so the same bound holds, and the result is not the
+/// eager chain's (the fused pass ran).
+#[test]
+fn critic_inference_in_bf16_takes_the_fused_pass_within_the_rounding_model() {
+    let _turn = torch_turn();
+    let x = Tensor::randn([BATCH, OBS + SKILL], (Kind::Float, Device::Cpu));
+    // The same weights in both (same seed, same perturbation).
+    let build = |p: Precision| {
+        tch::manual_seed(7);
+        let vs = VarStore::new(Device::Cpu);
+        let c = CriticEnsemble::new(&vs.root(), OBS + SKILL, &HIDDEN, 10, Some(1e-6)).with_precision(p);
+        perturb(&vs);
+        (vs, c)
+    };
+    let ((_v32, fp32), (_v16, bf16)) = (build(Precision::Fp32), build(Precision::Bf16));
+    let q32 = tch::no_grad(|| fp32.forward(&x));
+    let fused = tch::no_grad(|| bf16.forward(&x));
+    let eager = bf16.forward(&x).detach();
+    check("Q, fused bf16 inference", &fused, &q32, model(CRITIC_OUT, &[]));
+    assert!(!fused.equal(&eager), "without autograd the fused pass must run");
+    let members = Tensor::from_slice(&[3i64, 8]);
+    let pair = tch::no_grad(|| bf16.forward_members(&x, &members));
+    assert!(pair.equal(&fused.index_select(0, &members)), "a subset's fused pass picks its members' scale and offset");
+}
