@@ -69,7 +69,7 @@ struct BenchArgs {
     keep_subnormals: bool,
 }
 
-fn parse_precision(s: &str) -> Result<Precision, String> {
+pub(crate) fn parse_precision(s: &str) -> Result<Precision, String> {
     match s {
         "fp32" => Ok(Precision::Fp32),
         "bf16" => Ok(Precision::Bf16),

@@ -137,6 +137,11 @@ pub struct BenchArgs {
     /// Keep subnormal floats (no flush-to-zero), to time the difference against the default.
     #[arg(long)]
     keep_subnormals: bool,
+    /// The training steps' matmul precision, over the config's `skills.precision`: `fp32`
+    /// (fused GRU) or `bf16` (AMX; autograd GRU, so the fused/autograd comparison then
+    /// compares two autograd runs).
+    #[arg(long, value_parser = crate::sac::parse_precision)]
+    precision: Option<mosaud_nn::Precision>,
 }
 
 pub fn run(args: &SkillsArgs) -> Result<()> {

@@ -41,7 +41,8 @@ pub use planners::{PLANNERS, PlannerSection, build_planner, planning_settings};
 pub struct MosaudConfig {
     /// The run's matmul precision (`"fp32"`, the reference; `"bf16"`: AMX, docs/precision.md):
     /// the value of every component's `precision` key that its section leaves unset
-    /// (`[sac]`, `[explore]`, `[dynamics]`; the planner computes in its models' precisions).
+    /// (`[skills]`' pretraining steps, `[sac]`, `[explore]`, `[dynamics]`; the planner computes
+    /// in its models' precisions).
     /// Left out of saved configs while fp32.
     #[serde(default, skip_serializing_if = "Precision::is_fp32")]
     pub precision: Precision,
@@ -82,7 +83,12 @@ impl MosaudConfig {
     /// `--set precision=bf16` reaches each component whose section does not say otherwise.
     pub fn with_component_precisions(mut self) -> Self {
         let run = self.precision;
-        for key in [&mut self.sac.precision, &mut self.explore.precision, &mut self.dynamics.precision] {
+        for key in [
+            &mut self.skills.precision,
+            &mut self.sac.precision,
+            &mut self.explore.precision,
+            &mut self.dynamics.precision,
+        ] {
             key.get_or_insert(run);
         }
         self

@@ -64,6 +64,12 @@ pub struct SkillsConfig {
     pub chunks: ChunkConfig,
     #[serde(default)]
     pub labels: LabelConfig,
+    /// Matmuls of the pretraining steps in `"fp32"` (the reference) or `"bf16"` (AMX; fp32
+    /// masters, Adam state and checkpoints; the fused GRU is bypassed, as it accumulates its
+    /// gradients in place in f32; fp32 on a CPU without AMX). Validation, labels and the
+    /// prior and decoder at run time stay fp32. Unset: the run's `precision`, fp32 alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub precision: Option<mosaud_nn::Precision>,
 }
 
 /// Which H-step windows of the dataset are chunks.
@@ -151,6 +157,7 @@ impl Default for SkillsConfig {
             kl_coef: d_kl_coef(),
             chunks: ChunkConfig::default(),
             labels: LabelConfig::default(),
+            precision: None,
         }
     }
 }
@@ -179,10 +186,10 @@ pub(crate) fn invalid(field: &str, message: impl Into<String>) -> InvalidField {
     InvalidField { field: field.into(), message: message.into() }
 }
 
-/// Resume and warm starts accept a changed speed-only label block size; every other key of
-/// `[skills]` defines the model.
+/// Resume and warm starts accept a changed speed-only label block size and another
+/// `precision` (rounding only); every other key of `[skills]` defines the model.
 impl ResumeRules for SkillsConfig {
-    const MAY_CHANGE_ON_RESUME: &'static [&'static str] = &["labels.block_size"];
+    const MAY_CHANGE_ON_RESUME: &'static [&'static str] = &["labels.block_size", "precision"];
 }
 
 /// `changes` (dotted paths inside one section) as a list of full keys, e.g. "`skills.kl_coef`".
@@ -191,8 +198,13 @@ pub fn name_keys(section: &str, changes: &[String]) -> String {
 }
 
 impl SkillsConfig {
+    /// The `precision` key, fp32 when unset.
+    pub fn precision(&self) -> mosaud_nn::Precision {
+        self.precision.unwrap_or_default()
+    }
+
     /// Whether a model trained with `other` is this model: every key but those of
-    /// [`ResumeRules::MAY_CHANGE_ON_RESUME`] (the speed-only `labels.block_size`).
+    /// [`ResumeRules::MAY_CHANGE_ON_RESUME`] (`labels.block_size`, `precision`).
     pub fn same_model(&self, other: &SkillsConfig) -> bool {
         self.model_changes(other).is_empty()
     }

@@ -1,7 +1,9 @@
 //! The posterior q(z | s_{0:H-1}, a_{0:H-1}).
 
 use crate::config::SkillsConfig;
+use crate::gaussian_mlp::dense_in;
 use crate::gru::BiGru;
+use mosaud_nn::precision::Precision;
 use mosaud_nn::{Init, Mlp, MlpConfig};
 use tch::Tensor;
 use tch::nn::{self, Module, ModuleT};
@@ -45,6 +47,19 @@ impl Encoder {
         self.head(&self.gru.forward(&self.gru_input(obs, actions)))
     }
 
+    /// [`Encoder::forward`] with its matmuls in `precision` (runnable here); outputs f32.
+    /// fp32 is exactly `forward`.
+    pub fn forward_in(&self, obs: &Tensor, actions: &Tensor, precision: Precision) -> (Tensor, Tensor) {
+        if precision == Precision::Fp32 {
+            return self.forward(obs, actions);
+        }
+        let x = Tensor::cat(&[self.obs_mlp.forward_in(obs, false, precision), actions.shallow_clone()], 2);
+        let y = self.gru.forward_in(&x, precision);
+        let b = y.size()[0];
+        let out = dense_in(&y.reshape([b, -1]), &self.proj, precision);
+        self.split_head(out)
+    }
+
     /// The GRU's input `[mlp(s_t) ‖ a_t]`, `[B,H,obs_hidden + A]`.
     pub fn gru_input(&self, obs: &Tensor, actions: &Tensor) -> Tensor {
         Tensor::cat(&[self.obs_mlp.forward_t(obs, false), actions.shallow_clone()], 2)
@@ -53,7 +68,11 @@ impl Encoder {
     /// GRU output `[B,H,2·gru_hidden]` → `(mean, log_std)`.
     pub fn head(&self, gru_out: &Tensor) -> (Tensor, Tensor) {
         let b = gru_out.size()[0];
-        let out = self.proj.forward(&gru_out.reshape([b, -1]));
+        self.split_head(self.proj.forward(&gru_out.reshape([b, -1])))
+    }
+
+    /// The projection's output → `(mean, 0.5 · second half)`.
+    fn split_head(&self, out: Tensor) -> (Tensor, Tensor) {
         let mut halves = out.split(self.skill_dim, 1);
         let log_std = halves.pop().expect("two halves") * 0.5;
         (halves.pop().expect("two halves"), log_std)

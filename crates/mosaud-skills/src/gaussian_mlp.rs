@@ -1,9 +1,10 @@
 //! An MLP trunk with diagonal-Gaussian heads (jaxrl's `Normal` policy): the state prior and
 //! the skill decoder.
 
+use mosaud_nn::precision::{Precision, cast};
 use mosaud_nn::{Init, Mlp, MlpConfig};
-use tch::Tensor;
 use tch::nn::{self, Module, ModuleT};
+use tch::{Kind, Tensor};
 
 /// `x [.., in]` → `(mean [.., out], log_std [.., out])`, log_std clipped to `[min, max]`.
 ///
@@ -54,4 +55,22 @@ impl GaussianMlp {
         let h = self.trunk.forward_t(x, false);
         (self.mean.forward(&h), self.log_std.forward(&h).clamp(self.log_std_min, self.log_std_max))
     }
+
+    /// [`GaussianMlp::forward`] with its matmuls in `precision` (runnable here); the heads'
+    /// outputs, and so the clip, are f32. fp32 is exactly `forward`.
+    pub fn forward_in(&self, x: &Tensor, precision: Precision) -> (Tensor, Tensor) {
+        if precision == Precision::Fp32 {
+            return self.forward(x);
+        }
+        // The trunk's output is bf16-exact, so casting it back to bf16 rounds nothing.
+        let h = self.trunk.forward_in(x, false, precision);
+        let head = |l: &nn::Linear| dense_in(&h, l, precision);
+        (head(&self.mean), head(&self.log_std).clamp(self.log_std_min, self.log_std_max))
+    }
+}
+
+/// `x·Wᵀ + b` with `x` and the parameters cast to `precision`, the output in f32.
+pub(crate) fn dense_in(x: &Tensor, l: &nn::Linear, precision: Precision) -> Tensor {
+    let k = precision.kind();
+    cast(&cast(x, k).linear(&cast(&l.ws, k), l.bs.as_ref().map(|b| cast(b, k))), Kind::Float)
 }

@@ -34,6 +34,7 @@ mod fused;
 
 pub use fused::GruTape;
 use mosaud_nn::Init;
+use mosaud_nn::precision::{Precision, cast};
 use std::cell::RefCell;
 use tch::{Kind, Tensor, nn};
 
@@ -103,25 +104,32 @@ impl BiGru {
 
     /// `x [B, T, in]` → `[B, T, 2H]` (last layer, forward ‖ backward per step).
     pub fn forward(&self, x: &Tensor) -> Tensor {
+        self.forward_in(x, Precision::Fp32)
+    }
+
+    /// [`BiGru::forward`] with its matmuls in `precision` (runnable here): in bf16 the input,
+    /// the states and the weights are cast at the matmuls, whose outputs are cast back to
+    /// f32; biases, gates and states are f32. fp32 is exactly `forward`.
+    pub fn forward_in(&self, x: &Tensor, precision: Precision) -> Tensor {
         let mut x = x.shallow_clone();
         for layer in &self.layers {
-            x = self.layer_forward(layer, &x);
+            x = self.layer_forward(layer, &x, precision.kind());
         }
         x
     }
 
-    fn layer_forward(&self, l: &Layer, x: &Tensor) -> Tensor {
+    fn layer_forward(&self, l: &Layer, x: &Tensor, kind: Kind) -> Tensor {
         let (b, t, input) = x.size3().expect("BiGru::forward: input must be [B, T, in]");
         let (hd, h3) = (self.hidden, 3 * self.hidden);
         // The backward direction reads time reversed: reverse its copy of the (small) input
         // once, then one bmm gives both directions' input gates for every step, already in
         // step order: gates[k] = [fwd at t = k, bwd at t = T−1−k].
         let x2 = Tensor::stack(&[x.shallow_clone(), x.flip([1])], 0).reshape([2, b * t, input]);
-        let gi = x2.bmm(&l.w_ih.transpose(1, 2)) + l.b_ih.unsqueeze(1); // [2, B·T, 3H]
+        let gi = cast(&cast(&x2, kind).bmm(&cast(&l.w_ih, kind).transpose(1, 2)), Kind::Float) + l.b_ih.unsqueeze(1); // [2, B·T, 3H]
         // unbind/split/chunk rather than select/narrow: their backward is one stack/cat,
         // where select/narrow would materialise a zero tensor of the full input per slice.
         let steps = gi.view([2, b, t, h3]).unbind(2); // T × [2, B, 3H]
-        let w_hh_t = l.w_hh.transpose(1, 2); // [2, H, 3H]
+        let w_hh_t = cast(&l.w_hh, kind).transpose(1, 2); // [2, H, 3H]
         let b_hn = l.b_hn.unsqueeze(1); // [2, 1, H]
         let t = t as usize;
         let mut h: Option<Tensor> = None;
@@ -137,7 +145,7 @@ impl BiGru {
                     (1.0 - &rz[1]) * n
                 }
                 Some(h) => {
-                    let gh = h.bmm(&w_hh_t).split_with_sizes([2 * hd, hd], 2); // [2, B, 3H]
+                    let gh = cast(&cast(h, kind).bmm(&w_hh_t), Kind::Float).split_with_sizes([2 * hd, hd], 2); // [2, B, 3H]
                     let rz = (g_rz + &gh[0]).sigmoid().chunk(2, 2);
                     let n = (g_n + &rz[0] * (&gh[1] + &b_hn)).tanh();
                     // (1 − z)·n + z·h, written with one fewer temporary.

@@ -7,6 +7,7 @@ use crate::gaussian_mlp::GaussianMlp;
 use mosaud_core::state::{Checkpointable, StateReader};
 use mosaud_core::tanh_space::{from_tanh, to_tanh};
 use mosaud_core::{CheckpointError, SkillModel};
+use mosaud_nn::Precision;
 use tch::{Device, Kind, Tensor, nn};
 
 /// The three networks, with their parameters in one `VarStore` under `encoder.`, `prior.`
@@ -21,6 +22,9 @@ pub struct SkillVae {
     /// [`SkillVae::loss_backward`] uses the fused GRU where it can (default); off, plain
     /// autograd (the benchmark's baseline).
     fused_gru: bool,
+    /// What the training loss's matmuls compute in (`config.precision`, or fp32 where bf16
+    /// cannot run); everything else runs in fp32.
+    precision: Precision,
 }
 
 /// Scalar loss terms of one batch (0-d tensors; `loss` carries gradients).
@@ -46,7 +50,13 @@ impl SkillVae {
         let encoder = Encoder::new(&(&root / "encoder"), c);
         let prior = GaussianMlp::new(&(&root / "prior"), s, &c.prior_hidden, z, c.head_init_scale, clip);
         let decoder = GaussianMlp::new(&(&root / "decoder"), s + z, &c.decoder_hidden, a, c.head_init_scale, clip);
-        Self { vs, config: config.clone(), encoder, prior, decoder, fused_gru: true }
+        let precision = config.precision().resolve(device, "skills.precision");
+        Self { vs, config: config.clone(), encoder, prior, decoder, fused_gru: true, precision }
+    }
+
+    /// What the training loss's matmuls compute in: `config().precision` where it can run.
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     /// Chooses the fused GRU (true, the default) or plain autograd in
@@ -95,16 +105,16 @@ impl SkillVae {
     /// Loss of a batch with the given reparameterisation noise `eps [B,Z]`
     /// (z = μ + σ·eps, one z per chunk held over its H steps).
     pub fn loss_with_noise(&self, obs: &Tensor, actions: &Tensor, eps: &Tensor) -> VaeLoss {
-        let (mq, lq) = self.posterior(obs, actions);
+        let (mq, lq) = self.encoder.forward_in(obs, actions, self.precision);
         let z = &mq + lq.exp() * eps;
-        self.loss_terms(obs, actions, &z, &mq, &lq)
+        self.loss_terms(obs, actions, &z, &mq, &lq, self.precision)
     }
 
     /// Training loss with noise from torch's RNG.
     pub fn loss(&self, obs: &Tensor, actions: &Tensor) -> VaeLoss {
-        let (mq, lq) = self.posterior(obs, actions);
+        let (mq, lq) = self.encoder.forward_in(obs, actions, self.precision);
         let z = &mq + lq.exp() * mq.randn_like();
-        self.loss_terms(obs, actions, &z, &mq, &lq)
+        self.loss_terms(obs, actions, &z, &mq, &lq, self.precision)
     }
 
     /// The training loss with its gradients **added** into the parameters' `.grad()` (the
@@ -120,7 +130,9 @@ impl SkillVae {
 
     /// [`SkillVae::loss_backward`] with the given reparameterisation noise `eps [B,Z]`.
     pub fn loss_backward_with_noise(&self, obs: &Tensor, actions: &Tensor, eps: &Tensor) -> VaeLoss {
-        if !self.fused_gru || !crate::gru::BiGru::fused_supported(obs) {
+        // bf16 takes autograd: the fused GRU accumulates its gradients in place in f32 buffers
+        // (β = 1 matmuls), which bf16 matmuls cannot do without a cast and an add each.
+        if self.precision != Precision::Fp32 || !self.fused_gru || !crate::gru::BiGru::fused_supported(obs) {
             let l = self.loss_with_noise(obs, actions, eps);
             l.loss.backward();
             return l;
@@ -130,7 +142,7 @@ impl SkillVae {
         let y = y.set_requires_grad(true);
         let (mq, lq) = self.encoder.head(&y);
         let z = &mq + lq.exp() * eps;
-        let l = self.loss_terms(obs, actions, &z, &mq, &lq);
+        let l = self.loss_terms(obs, actions, &z, &mq, &lq, Precision::Fp32);
         l.loss.backward();
         let dx = self.encoder.gru.backward_taped(tape, &y.grad());
         // Only the observation-MLP part of x has a history; ⟨x, dx⟩ back-propagates dx into it.
@@ -142,16 +154,26 @@ impl SkillVae {
     pub fn eval_terms(&self, obs: &Tensor, actions: &Tensor) -> VaeLoss {
         tch::no_grad(|| {
             let (mq, lq) = self.posterior(obs, actions);
-            self.loss_terms(obs, actions, &mq, &mq, &lq)
+            self.loss_terms(obs, actions, &mq, &mq, &lq, Precision::Fp32)
         })
     }
 
-    fn loss_terms(&self, obs: &Tensor, actions: &Tensor, z: &Tensor, mq: &Tensor, lq: &Tensor) -> VaeLoss {
+    /// The loss from the posterior's `z`, `mq`, `lq`, with the decoder's and the prior's
+    /// matmuls in `p`; the log-densities, the KL and the sums are f32.
+    fn loss_terms(
+        &self,
+        obs: &Tensor,
+        actions: &Tensor,
+        z: &Tensor,
+        mq: &Tensor,
+        lq: &Tensor,
+        p: Precision,
+    ) -> VaeLoss {
         let h = obs.size()[1];
         let zs = z.unsqueeze(1).expand([-1, h, -1], false);
-        let (ma, la) = self.decode(obs, &zs);
+        let (ma, la) = self.decoder.forward_in(&Tensor::cat(&[obs.shallow_clone(), zs], -1), p);
         let nll = -log_prob(actions, &ma, &la).mean(Kind::Float);
-        let (mp, lp) = self.prior(&obs.select(1, 0));
+        let (mp, lp) = self.prior.forward_in(&obs.select(1, 0), p);
         let kl = kl(mq, lq, &mp, &lp).mean(Kind::Float);
         let loss = &nll + &kl * self.config.kl_coef;
         VaeLoss { loss, nll, kl }

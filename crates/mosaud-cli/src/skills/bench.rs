@@ -17,6 +17,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if let Some(b) = args.label_block {
         skills.labels.block_size = b;
     }
+    if let Some(p) = args.precision {
+        skills.precision = Some(p);
+    }
     skills.validate()?;
     let ds = match &args.dataset {
         Some(p) => Some(mosaud_data::read_dataset(p).with_context(|| format!("--dataset {}", p.display()))?.dataset),
