@@ -65,9 +65,9 @@ pub struct SkillsConfig {
     #[serde(default)]
     pub labels: LabelConfig,
     /// Matmuls of the pretraining steps in `"fp32"` (the reference) or `"bf16"` (AMX; fp32
-    /// masters, Adam state and checkpoints; the fused GRU is bypassed, as it accumulates its
-    /// gradients in place in f32; fp32 on a CPU without AMX). Validation, labels and the
-    /// prior and decoder at run time stay fp32. Unset: the run's `precision`, fp32 alone.
+    /// masters, Adam state and checkpoints; the fused GRU's matmuls too, with f32 cells;
+    /// fp32 on a CPU without AMX). Validation, labels and the prior and decoder at run time
+    /// stay fp32. Unset: the run's `precision`, fp32 alone.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub precision: Option<mosaud_nn::Precision>,
 }

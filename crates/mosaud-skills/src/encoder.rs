@@ -53,11 +53,22 @@ impl Encoder {
         if precision == Precision::Fp32 {
             return self.forward(obs, actions);
         }
-        let x = Tensor::cat(&[self.obs_mlp.forward_in(obs, false, precision), actions.shallow_clone()], 2);
-        let y = self.gru.forward_in(&x, precision);
-        let b = y.size()[0];
-        let out = dense_in(&y.reshape([b, -1]), &self.proj, precision);
-        self.split_head(out)
+        let y = self.gru.forward_in(&self.gru_input_in(obs, actions, precision), precision);
+        self.head_in(&y, precision)
+    }
+
+    /// [`Encoder::gru_input`] with the observation MLP's matmuls in `precision`.
+    pub fn gru_input_in(&self, obs: &Tensor, actions: &Tensor, precision: Precision) -> Tensor {
+        Tensor::cat(&[self.obs_mlp.forward_in(obs, false, precision), actions.shallow_clone()], 2)
+    }
+
+    /// [`Encoder::head`] with the projection's matmul in `precision`.
+    pub fn head_in(&self, gru_out: &Tensor, precision: Precision) -> (Tensor, Tensor) {
+        if precision == Precision::Fp32 {
+            return self.head(gru_out);
+        }
+        let b = gru_out.size()[0];
+        self.split_head(dense_in(&gru_out.reshape([b, -1]), &self.proj, precision))
     }
 
     /// The GRU's input `[mlp(s_t) ‖ a_t]`, `[B,H,obs_hidden + A]`.

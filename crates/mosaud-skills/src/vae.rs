@@ -130,19 +130,18 @@ impl SkillVae {
 
     /// [`SkillVae::loss_backward`] with the given reparameterisation noise `eps [B,Z]`.
     pub fn loss_backward_with_noise(&self, obs: &Tensor, actions: &Tensor, eps: &Tensor) -> VaeLoss {
-        // bf16 takes autograd: the fused GRU accumulates its gradients in place in f32 buffers
-        // (β = 1 matmuls), which bf16 matmuls cannot do without a cast and an add each.
-        if self.precision != Precision::Fp32 || !self.fused_gru || !crate::gru::BiGru::fused_supported(obs) {
+        if !self.fused_gru || !crate::gru::BiGru::fused_supported(obs) {
             let l = self.loss_with_noise(obs, actions, eps);
             l.loss.backward();
             return l;
         }
-        let x = self.encoder.gru_input(obs, actions);
-        let (y, tape) = self.encoder.gru.forward_taped(&x);
+        let p = self.precision;
+        let x = self.encoder.gru_input_in(obs, actions, p);
+        let (y, tape) = self.encoder.gru.forward_taped_in(&x, p);
         let y = y.set_requires_grad(true);
-        let (mq, lq) = self.encoder.head(&y);
+        let (mq, lq) = self.encoder.head_in(&y, p);
         let z = &mq + lq.exp() * eps;
-        let l = self.loss_terms(obs, actions, &z, &mq, &lq, Precision::Fp32);
+        let l = self.loss_terms(obs, actions, &z, &mq, &lq, p);
         l.loss.backward();
         let dx = self.encoder.gru.backward_taped(tape, &y.grad());
         // Only the observation-MLP part of x has a history; ⟨x, dx⟩ back-propagates dx into it.

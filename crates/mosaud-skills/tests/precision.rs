@@ -8,7 +8,7 @@
 use mosaud_nn::Precision;
 use mosaud_nn::precision::{amx_bf16_available, bf16_rms_relative_error};
 use mosaud_nn::precision_check::{dense_forward_roundings, dense_gradient_error, relative_error};
-use mosaud_skills::{SkillVae, SkillsConfig};
+use mosaud_skills::{SkillVae, SkillsConfig, VaeLoss};
 use tch::{Device, Kind, Tensor};
 
 fn vae(p: Precision) -> SkillVae {
@@ -36,21 +36,31 @@ fn vae_loss_in_bf16_matches_fp32_within_the_rounding_model() {
     let obs = Tensor::randn([256, 4, 30], (Kind::Float, Device::Cpu));
     let act = Tensor::rand([256, 4, 9], (Kind::Float, Device::Cpu)) * 1.8 - 0.9;
     let eps = Tensor::randn([256, 8], (Kind::Float, Device::Cpu));
-    let run = |p| {
-        let v = vae(p);
+    let run = |p, fused: bool| {
+        let mut v = vae(p);
+        v.set_fused_gru(fused);
         assert_eq!(v.precision(), p);
         let l = v.loss_backward_with_noise(&obs, &act, &eps);
         let grads: Vec<(String, Tensor)> = v.named_tensors().into_iter().map(|(n, t)| (n, t.grad())).collect();
         (l, grads)
     };
-    let ((l32, g32), (l16, g16)) = (run(Precision::Fp32), run(Precision::Bf16));
+    // bf16 on both GRU paths: the fused one (the default) and autograd.
+    let (l32, g32) = run(Precision::Fp32, true);
+    for fused in [true, false] {
+        println!("bf16, {} GRU:", if fused { "fused" } else { "autograd" });
+        let (l16, g16) = run(Precision::Bf16, fused);
+        compare(&l32, &g32, &l16, &g16);
+    }
+}
+
+fn compare(l32: &VaeLoss, g32: &[(String, Tensor)], l16: &VaeLoss, g16: &[(String, Tensor)]) {
     // The loss: a mean of log-densities of the decoder's and the prior's outputs, whose
     // errors (u·√(n/3) for n = 7 roundings on a 3-layer path) bound its relative error.
     let head = bf16_rms_relative_error(dense_forward_roundings(3), 256);
     for (name, a, b) in [("loss", &l16.loss, &l32.loss), ("nll", &l16.nll, &l32.nll), ("kl", &l16.kl, &l32.kl)] {
         check(name, relative_error(a, b), head);
     }
-    for ((n, a), (_, b)) in g16.iter().zip(&g32) {
+    for ((n, a), (_, b)) in g16.iter().zip(g32) {
         let e = relative_error(a, b);
         check(&format!("grad {n}"), e, gradient_model(n));
     }

@@ -10,6 +10,7 @@
 //! Parameter gradients that exist already are accumulated by the matmuls themselves (β = 1).
 
 use super::{BiGru, Layer};
+use mosaud_nn::precision::{Precision, cast};
 use mosaud_nn::tensor_memory::{f32_slice, is_cpu_f32, raw_rows};
 use mosaud_nn::{gru_cell, omp};
 use tch::{Device, Kind, Tensor};
@@ -18,6 +19,17 @@ use tch::{Device, Kind, Tensor};
 #[derive(Debug)]
 pub struct GruTape {
     layers: Vec<LayerTape>,
+    /// The matmuls' precision, the backward's as well as the forward's.
+    precision: Precision,
+}
+
+/// `a · b` (`mm` for rank 2, `bmm` for rank 3) with both operands cast to bf16 and the
+/// product cast back to f32: torch 2.15's CPU matmuls give bf16 operands no f32 output, so
+/// the product is rounded once to bf16 (oneDNN accumulates in f32 before that).
+fn bf16_product(a: &Tensor, b: &Tensor) -> Tensor {
+    let (a, b) = (cast(a, Kind::BFloat16), cast(b, Kind::BFloat16));
+    let p = if a.dim() == 2 { a.mm(&b) } else { a.bmm(&b) };
+    cast(&p, Kind::Float)
 }
 
 #[derive(Debug)]
@@ -75,16 +87,24 @@ impl BiGru {
     /// `[B, T, 2H]` (no gradient history) and the tape [`BiGru::backward_taped`] needs.
     /// CPU, f32 only ([`BiGru::fused_supported`]).
     pub fn forward_taped(&self, x: &Tensor) -> (Tensor, GruTape) {
+        self.forward_taped_in(x, Precision::Fp32)
+    }
+
+    /// [`BiGru::forward_taped`] with the matmuls (here and in [`BiGru::backward_taped`]) in
+    /// `precision` (runnable here). bf16: each matmul's operands are cast to bf16 and its
+    /// product back to f32 ([`bf16_product`]); the cells, states, gates and gradient sums stay
+    /// f32. fp32 is exactly `forward_taped`.
+    pub fn forward_taped_in(&self, x: &Tensor, precision: Precision) -> (Tensor, GruTape) {
         assert!(Self::fused_supported(x), "BiGru::forward_taped needs an f32 CPU input");
         tch::no_grad(|| {
             let mut x = x.detach().contiguous();
             let mut layers = Vec::with_capacity(self.layers.len());
             for layer in &self.layers {
-                let (y, tape) = self.layer_forward_taped(layer, &x);
+                let (y, tape) = self.layer_forward_taped(layer, &x, precision);
                 layers.push(tape);
                 x = y;
             }
-            (x, GruTape { layers })
+            (x, GruTape { layers, precision })
         })
     }
 
@@ -95,13 +115,14 @@ impl BiGru {
         let mut dy = dy.detach().contiguous();
         let mut fresh = Vec::new();
         tch::no_grad(|| {
+            let precision = tape.precision;
             for (layer, lt) in self.layers.iter().zip(tape.layers).rev() {
                 // Gradients that exist already are accumulated in place by the matmuls
                 // themselves (β = 1): no temporaries, no extra pass.
                 let existing = [&layer.w_ih, &layer.w_hh, &layer.b_ih, &layer.b_hn].map(Tensor::grad);
                 let acc =
                     existing.iter().all(|g| g.defined() && is_cpu_f32(g) && g.is_contiguous()).then_some(existing);
-                let (dx, g) = self.layer_backward_taped(layer, lt, &dy, acc);
+                let (dx, g) = self.layer_backward_taped(layer, lt, &dy, acc, precision);
                 if let Some(g) = g {
                     fresh.push((layer, g));
                 }
@@ -116,7 +137,7 @@ impl BiGru {
         dy
     }
 
-    fn layer_forward_taped(&self, l: &Layer, x: &Tensor) -> (Tensor, LayerTape) {
+    fn layer_forward_taped(&self, l: &Layer, x: &Tensor, precision: Precision) -> (Tensor, LayerTape) {
         let (b, t, input) = x.size3().expect("BiGru::forward_taped: input must be [B, T, in]");
         let (hd, h3) = (self.hidden as usize, 3 * self.hidden as usize);
         let (bu, tu) = (b as usize, t as usize);
@@ -125,7 +146,15 @@ impl BiGru {
         // [fwd gates ‖ bwd gates] of input step t (the backward direction reads time t at
         // its step T−1−t, so nothing is flipped).
         let gi = self.take(&[b * t, 2 * h3 as i64]);
-        let gi = l.b_ih.view([-1]).addmm_out(&gi, &x2, &l.w_ih.view([-1, input]).tr()); // [B·T, 2·3H]
+        let w_ih_t = l.w_ih.view([-1, input]).tr();
+        let gi = match precision {
+            Precision::Fp32 => l.b_ih.view([-1]).addmm_out(&gi, &x2, &w_ih_t), // [B·T, 2·3H]
+            Precision::Bf16 => {
+                let mut gi = gi;
+                gi.copy_(&(bf16_product(&x2, &w_ih_t) + l.b_ih.view([-1])));
+                gi
+            }
+        };
         let states = self.take(&[2, t, b, hd as i64]); // h after step k
         let saved: [Tensor; 4] = std::array::from_fn(|_| self.take(&[2, t, b, hd as i64])); // r, z, n, hn
         let y = Tensor::empty([b, t, 2 * hd as i64], (Kind::Float, Device::Cpu)); // every row written below
@@ -144,7 +173,13 @@ impl BiGru {
             unsafe { (raw_rows(&states), raw_rows(&y), raw_rows(r), raw_rows(z), raw_rows(n), raw_rows(hn)) };
         for k in 0..tu {
             // h = 0 at the first step: no recurrent matmul.
-            let gh = (k > 0).then(|| states.select(1, k as i64 - 1).bmm(&w_hh_t)); // [2, B, 3H]
+            let gh = (k > 0).then(|| {
+                let h = states.select(1, k as i64 - 1);
+                match precision {
+                    Precision::Fp32 => h.bmm(&w_hh_t),
+                    Precision::Bf16 => bf16_product(&h, &w_hh_t),
+                }
+            }); // [2, B, 3H]
             // SAFETY: `gh` is this step's fresh matmul output, only read.
             let gh_s = gh.as_ref().map(|g| unsafe { f32_slice(g) });
             // Batch entries are independent: split them over torch's own OpenMP team.
@@ -186,7 +221,9 @@ impl BiGru {
         tape: LayerTape,
         dy: &Tensor,
         acc: Option<[Tensor; 4]>,
+        precision: Precision,
     ) -> (Tensor, Option<[Tensor; 4]>) {
+        let bf16 = precision == Precision::Bf16;
         let LayerTape { x: x2, states, saved } = tape;
         let (hd, h3) = (self.hidden as usize, 3 * self.hidden as usize);
         let (bt, input) = x2.size2().expect("tape input is [B·T, in]");
@@ -248,7 +285,12 @@ impl BiGru {
             });
             if k > 0 {
                 // ∂L/∂h_{k−1} = z ⊙ dh (direct) + dgh_k · W_hh
-                dh_next = dh_prev.baddbmm(&dgh_all.select(1, k as i64), &l.w_hh, 1.0, 1.0);
+                let dgh_k = dgh_all.select(1, k as i64);
+                dh_next = if bf16 {
+                    &dh_prev + bf16_product(&dgh_k, &l.w_hh)
+                } else {
+                    dh_prev.baddbmm(&dgh_k, &l.w_hh, 1.0, 1.0)
+                };
             }
         }
         // Parameter gradients, each one matmul or reduction over all steps.
@@ -257,6 +299,19 @@ impl BiGru {
         let h_rec = states.narrow(1, 0, t - 1).reshape([2, n_rec, hd as i64]); // [2, (T−1)·B, H]
         let dgh_n = dgh_all.narrow(3, 2 * hd as i64, hd as i64);
         let grads = match acc {
+            Some([g_w_ih, mut g_w_hh, g_b_ih, mut g_b_hn]) if bf16 => {
+                let _ = g_w_ih.view([2 * h3 as i64, input]).g_add_(&bf16_product(&dgi.tr(), &x2));
+                let _ = g_w_hh.g_add_(&bf16_product(&dgh_t, &h_rec));
+                let _ = g_b_ih.view([-1]).g_add_(&dgi.sum_dim_intlist([0i64].as_slice(), false, Kind::Float));
+                let _ = g_b_hn.g_add_(&dgh_n.sum_dim_intlist([1i64, 2].as_slice(), false, Kind::Float));
+                None
+            }
+            None if bf16 => Some([
+                bf16_product(&dgi.tr(), &x2).view([2, h3 as i64, input]),
+                bf16_product(&dgh_t, &h_rec),
+                dgi.sum_dim_intlist([0i64].as_slice(), false, Kind::Float).view([2, h3 as i64]),
+                dgh_n.sum_dim_intlist([1i64, 2].as_slice(), false, Kind::Float),
+            ]),
             Some([g_w_ih, mut g_w_hh, g_b_ih, mut g_b_hn]) => {
                 let _ = g_w_ih.view([2 * h3 as i64, input]).addmm_(&dgi.tr(), &x2);
                 let _ = g_w_hh.baddbmm_(&dgh_t, &h_rec);
@@ -271,7 +326,8 @@ impl BiGru {
                 dgh_n.sum_dim_intlist([1i64, 2].as_slice(), false, Kind::Float),
             ]),
         };
-        let dx = dgi.mm(&l.w_ih.view([-1, input])).view([b, t, input]);
+        let w_ih = l.w_ih.view([-1, input]);
+        let dx = if bf16 { bf16_product(&dgi, &w_ih) } else { dgi.mm(&w_ih) }.view([b, t, input]);
         let [r, z, n, hn] = saved;
         self.give([dgi, dgh_all, dh_prev, states, r, z, n, hn]);
         (dx, grads)
