@@ -1,9 +1,10 @@
 //! An interrupted pretraining, resumed from its checkpoint, ends with the same weights and
-//! optimiser state and weight average as an uninterrupted run (with a decaying learning rate,
+//! optimiser state and weight average as an uninterrupted run, in fp32 and in bf16 (and a
+//! run continues in the other precision) (with a decaying learning rate,
 //! whose factor must follow the global step across the restart). Its own test binary: one torch thread, and no
 //! other test touching torch's global RNG meanwhile.
 
-use mosaud_nn::{LrSchedule, LrScheduleKind};
+use mosaud_nn::{LrSchedule, LrScheduleKind, Precision};
 use mosaud_skills::checkpoint::{open_weights, read_meta};
 use mosaud_skills::synthetic::{SyntheticSpec, synthetic_dataset};
 use mosaud_skills::trainer::CHECKPOINT_DIR;
@@ -13,12 +14,21 @@ use tch::Device;
 #[test]
 fn resume_equals_uninterrupted() {
     tch::set_num_threads(1);
+    resume_equals_uninterrupted_in(Precision::Fp32);
+    // bf16 (issue 20): exact per precision, and a bf16 checkpoint continues in fp32.
+    if mosaud_nn::precision::amx_bf16_available() {
+        resume_equals_uninterrupted_in(Precision::Bf16);
+    }
+}
+
+fn resume_equals_uninterrupted_in(precision: Precision) {
     let ds = synthetic_dataset(&SyntheticSpec { episodes: 6, episode_len: 60, ..Default::default() });
     let skills = SkillsConfig {
         encoder_obs_hidden: vec![32, 32],
         gru_hidden: 16,
         prior_hidden: vec![32, 32],
         decoder_hidden: vec![32, 32],
+        precision: Some(precision),
         ..Default::default()
     };
     let cfg = |dir: &std::path::Path| PretrainConfig {
@@ -82,8 +92,17 @@ fn resume_equals_uninterrupted() {
     let e = Pretrainer::open(&ds, &skills, &other).unwrap_err().to_string();
     assert!(e.contains("[pretrain]"), "a changed ema_decay refuses to resume: {e}");
 
+    // Another precision continues the same run (fp32 weights and Adam state either way).
+    let other = SkillsConfig { precision: Some(Precision::Fp32), ..skills.clone() };
+    let longer = PretrainConfig { steps: 30, ..cfg(b.path()) };
+    let mut continued = Pretrainer::open(&ds, &other, &longer).unwrap();
+    assert_eq!(continued.step(), 25);
+    continued.run(None, &mut |_, _| {}).unwrap();
+    assert_eq!(continued.step(), 30);
+    drop(continued);
+
     // The frozen model loads for the online phase.
     let (vae, meta) = load_skill_model(&b.path().join(CHECKPOINT_DIR), Device::Cpu).unwrap();
-    assert_eq!(meta.step, 25);
+    assert_eq!(meta.step, 30);
     assert_eq!(mosaud_core::SkillModel::horizon(&vae), 4);
 }

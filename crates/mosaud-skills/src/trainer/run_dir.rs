@@ -72,6 +72,14 @@ impl Pretrainer {
         let kept = rewrite_rows(&self.csv_path(), CSV_HEADER, |l| step_of(l).is_some_and(|s| s <= meta.step))?;
         self.elapsed_before = kept.last().and_then(|l| l.rsplit(',').next()?.parse().ok()).unwrap_or(0.0);
         tracing::info!(step = self.step, checkpoint = %dir.display(), "resumed pretraining");
+        let (saved, now) = (meta.skills.precision(), self.skills.precision());
+        if saved != now {
+            tracing::info!(
+                "resuming in another precision (skills.precision {} → {}): the same fp32 weights and Adam state, rounded differently from here on",
+                saved.name(),
+                now.name()
+            );
+        }
         Ok(())
     }
 
