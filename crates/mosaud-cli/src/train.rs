@@ -102,12 +102,9 @@ pub fn prepare_skills(cfg: &MosaudConfig, source: &str, signals: Option<&StopSig
             skills_dir.display(),
             cfg.pretrain.steps
         );
-        let (dir, stopped) = crate::pretrain::pretrain_until(cfg, source, &|| signals.is_some_and(|s| s.requested()))?;
+        // A stop is reported by the pretraining itself ("pretraining stopped at step …").
+        let (_, stopped) = crate::pretrain::pretrain_until(cfg, source, &|| signals.is_some_and(|s| s.requested()))?;
         if let Some(s) = signals.filter(|_| stopped) {
-            eprintln!(
-                "stopped during the skill pretraining, at its checkpoint in {}; run the same command to continue",
-                dir.display()
-            );
             std::process::exit(s.exit_code());
         }
     }

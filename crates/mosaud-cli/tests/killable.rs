@@ -158,7 +158,7 @@ fn train_stopped_in_its_skill_pretraining_keeps_the_checkpoint_and_continues() {
     let at = logged_step(&pretrain_dir);
     let (status, err) = w.signal(libc::SIGINT);
     assert_eq!(status.code(), Some(130), "{status}\n{}", err.join("\n"));
-    assert!(err.iter().any(|l| l.contains("stopped during the skill pretraining")), "{}", err.join("\n"));
+    assert!(err.iter().any(|l| l.contains("pretraining stopped at step")), "{}", err.join("\n"));
     let saved = step(&skill_checkpoint(&pretrain_dir));
     assert!(saved.is_multiple_of(15) && saved >= at && saved < 90, "stopped at the next checkpoint: {at} → {saved}");
     assert!(!dir.path().join("run").exists(), "the online phase had not started");
