@@ -137,9 +137,8 @@ pub struct BenchArgs {
     /// Keep subnormal floats (no flush-to-zero), to time the difference against the default.
     #[arg(long)]
     keep_subnormals: bool,
-    /// The training steps' matmul precision, over the config's `skills.precision`: `fp32`
-    /// (fused GRU) or `bf16` (AMX; autograd GRU, so the fused/autograd comparison then
-    /// compares two autograd runs).
+    /// The training steps' matmul precision, over the config's `skills.precision`: `fp32` or
+    /// `bf16` (AMX; the fused GRU and its autograd baseline both run in bf16 then).
     #[arg(long, value_parser = crate::sac::parse_precision)]
     precision: Option<mosaud_nn::Precision>,
 }
