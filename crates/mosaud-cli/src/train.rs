@@ -146,6 +146,7 @@ pub fn planning(
         dynamics: Box::new(crate::dynamics::run_dynamics(cfg, prepared)?),
         train_dynamics_online: cfg.dynamics.online,
         settings: mosaud_config::planning_settings(cfg),
+        settings_may_change: mosaud_config::planning_settings_may_change(),
     }))
 }
 

@@ -263,6 +263,8 @@ fn a_killed_and_resumed_planner_run_equals_an_uninterrupted_one() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("planner.cem.horizon"), "{err}");
+    // The message lists what may change, the planning settings' own keys included.
+    assert!(err.contains("sac.precision") && err.contains("dynamics.precision"), "{err}");
 
     // Another precision is not another run (fp32 weights and Adam state either way): the
     // finished fp32 run continues in bf16 for 280 more env steps, saying what changed.

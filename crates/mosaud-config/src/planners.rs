@@ -75,6 +75,14 @@ pub fn planning_settings(cfg: &MosaudConfig) -> serde_json::Value {
     })
 }
 
+/// The keys of [`planning_settings`] that may change on resume (dotted paths): the
+/// components' own [`ResumeRules`](mosaud_base::config::ResumeRules) lists, prefixed.
+pub fn planning_settings_may_change() -> Vec<String> {
+    use mosaud_base::config::ResumeRules;
+    let dynamics = <mosaud_dynamics::DynamicsConfig as ResumeRules>::MAY_CHANGE_ON_RESUME;
+    dynamics.iter().map(|k| format!("dynamics.{k}")).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,21 +9,17 @@ use mosaud_dynamics::{DynamicsConfig, ResidualDynamics};
 use mosaud_nn::Precision;
 use mosaud_nn::precision::bf16_rms_relative_error;
 use mosaud_nn::precision_check::{
-    compare_bf16_with_fp32, dense_forward_roundings, dense_gradient_error, dense_layer_of, relative_error,
+    MODEL_SAFETY, assert_within_model, compare_bf16_with_fp32, dense_forward_roundings, dense_gradient_error,
+    dense_layer_of, relative_error,
 };
 use tch::{Device, Kind, Tensor};
 
-/// Over the model: it takes every rounding's gain to the output as 1.
-const SAFETY: f64 = 1.5;
 /// Dense layers (2 hidden + the output layer) and their width.
 const LAYERS: usize = 3;
 const WIDTH: usize = 256;
 
 fn check(name: &str, e: f64, model: f64) -> f64 {
-    let tol = SAFETY * model;
-    println!("{name:<24} relative error {e:.5}  model {model:.5}  tolerance {tol:.5}");
-    assert!(e > 0.0 && e <= tol, "{name}: relative error {e:.5} > tolerance {tol:.5}");
-    tol
+    assert_within_model(name, e, model, MODEL_SAFETY)
 }
 
 #[test]

@@ -11,12 +11,11 @@ use mosaud_explore::{ExploreConfig, RewardMaskModel, Rnd};
 use mosaud_nn::Precision;
 use mosaud_nn::precision::bf16_rms_relative_error;
 use mosaud_nn::precision_check::{
-    compare_bf16_with_fp32, dense_forward_roundings, dense_gradient_error, dense_layer_of, relative_error,
+    MODEL_SAFETY, assert_within_model, compare_bf16_with_fp32, dense_forward_roundings, dense_gradient_error,
+    dense_layer_of, relative_error,
 };
 use tch::{Device, Kind, Tensor};
 
-/// Over the model: it takes every rounding's gain to the output as 1.
-const SAFETY: f64 = 1.5;
 /// The hidden layers' bias gradients of these one-output networks measure 0.75–1.7 × the
 /// model (r̂ and m̂, four seeds, bias scales 0.05–0.5; their weight gradients 0.6–1.25 ×):
 /// a gap the model does not explain (docs/precision.md), allowed here rather than hidden.
@@ -48,16 +47,8 @@ fn config(precision: Precision) -> ExploreConfig {
     ExploreConfig { precision: Some(precision), ..ExploreConfig::default() }
 }
 
-/// Asserts the relative error `e` within `safety`·model; returns the tolerance.
-fn check_with(safety: f64, name: &str, e: f64, model: f64) -> f64 {
-    let tol = safety * model;
-    println!("{name:<28} relative error {e:.5}  model {model:.5}  tolerance {tol:.5}");
-    assert!(e > 0.0 && e <= tol, "{name}: relative error {e:.5} > tolerance {tol:.5}");
-    tol
-}
-
 fn check(name: &str, e: f64, model: f64) -> f64 {
-    check_with(SAFETY, name, e, model)
+    assert_within_model(name, e, model, MODEL_SAFETY)
 }
 
 /// Moves the (zero) biases off their initial values, in name order, so that no rounding is exact.
@@ -82,8 +73,8 @@ fn check_network(name: &str, pass: impl Fn(Precision) -> (Tensor, Vec<(String, T
     check(name, c.output, bf16_rms_relative_error(dense_forward_roundings(LAYERS), WIDTH));
     for (n, e) in &c.gradients {
         let l = dense_layer_of(n);
-        let safety = if n.ends_with("bias") && l + 1 < LAYERS { BIAS_SAFETY } else { SAFETY };
-        let tol = check_with(safety, &format!("grad {n}"), *e, dense_gradient_error(l, LAYERS, WIDTH));
+        let safety = if n.ends_with("bias") && l + 1 < LAYERS { BIAS_SAFETY } else { MODEL_SAFETY };
+        let tol = assert_within_model(&format!("grad {n}"), *e, dense_gradient_error(l, LAYERS, WIDTH), safety);
         if n.ends_with("l0.weight") {
             assert!(4.0 * e > tol, "grad {n}: four times the error passes, the tolerance is loose");
         }

@@ -1,7 +1,7 @@
 //! A multilayer perceptron with the options the reference networks use.
 
 use crate::init::Init;
-use crate::precision::{Precision, cast};
+use crate::precision::{Precision, cast, linear_in};
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module, ModuleT};
 use tch::{Kind, Tensor};
@@ -115,7 +115,7 @@ impl Mlp {
         let n = self.layers.len();
         let mut x = cast(xs, kind);
         for (i, (lin, norm)) in self.layers.iter().zip(&self.norms).enumerate() {
-            x = x.linear(&cast(&lin.ws, kind), lin.bs.as_ref().map(|b| cast(b, kind)));
+            x = linear_in(&x, &lin.ws, lin.bs.as_ref(), kind);
             if i + 1 < n || self.config.activate_output {
                 if let Some(ln) = norm {
                     let (w, b) = (ln.ws.as_ref().map(|w| cast(w, kind)), ln.bs.as_ref().map(|b| cast(b, kind)));

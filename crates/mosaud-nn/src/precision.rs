@@ -106,6 +106,23 @@ pub fn cast(t: &Tensor, kind: Kind) -> Tensor {
     if t.kind() == kind { t.shallow_clone() } else { t.to_kind(kind) }
 }
 
+/// `x·wᵀ + b` with `x`, `w` and `b` cast to `kind` (autograd follows the casts); the result
+/// stays in `kind`, so layers can chain without casting back. In f32 it is exactly
+/// `x.linear(w, b)`: the casts are no-ops.
+pub fn linear_in(x: &Tensor, w: &Tensor, b: Option<&Tensor>, kind: Kind) -> Tensor {
+    cast(x, kind).linear(&cast(w, kind), b.map(|b| cast(b, kind)))
+}
+
+/// `a · b` (`mm` for rank 2, `bmm` for rank 3) with both operands cast to `kind` and the
+/// product cast to f32. In bf16, torch 2.15's CPU matmuls give bf16 operands no f32 output,
+/// so the product is rounded once to bf16 (oneDNN accumulates in f32 before that). In f32 it
+/// is exactly `a.mm(b)` / `a.bmm(b)`.
+pub fn matmul_in(a: &Tensor, b: &Tensor, kind: Kind) -> Tensor {
+    let (a, b) = (cast(a, kind), cast(b, kind));
+    let p = if a.dim() == 2 { a.mm(&b) } else { a.bmm(&b) };
+    cast(&p, Kind::Float)
+}
+
 /// Whether this CPU has AMX tiles with bf16 and the kernel enabled them (checked once).
 /// `is_x86_feature_detected!("amx-bf16")` is still unstable (rustc 1.95), so this reads the
 /// `flags` line of `/proc/cpuinfo`; the kernel lists `amx_tile` only when it has enabled the

@@ -37,6 +37,20 @@ pub fn dense_gradient_error(l: usize, layers: usize, reduction_len: usize) -> f6
     (rounding * rounding + kinks).sqrt()
 }
 
+/// The margin of the bf16 checks over the error model, which takes every rounding's gain
+/// to the output as 1.
+pub const MODEL_SAFETY: f64 = 1.5;
+
+/// Asserts that the bf16 error `e` of `name` is within `safety`·`model` and above 0 (0 means
+/// the bf16 path never ran); prints the three, so a test's output shows how close each is.
+/// Returns the tolerance.
+pub fn assert_within_model(name: &str, e: f64, model: f64, safety: f64) -> f64 {
+    let tol = safety * model;
+    println!("{name:<40} relative error {e:.5}  model {model:.5}  tolerance {tol:.5}");
+    assert!(e > 0.0 && e <= tol, "{name}: relative error {e:.5} > tolerance {tol:.5}");
+    tol
+}
+
 /// Relative errors of one network's bf16 pass against its fp32 pass.
 #[derive(Debug)]
 pub struct Comparison {

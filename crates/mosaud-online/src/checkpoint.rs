@@ -6,7 +6,7 @@
 
 use crate::config::OnlineConfig;
 use crate::run::{Counters, OnlineRun};
-use mosaud_base::config::{changed_fields, forbidden_changes};
+use mosaud_base::config::{ResumeRules, changed_fields, forbidden_changes};
 use mosaud_core::CheckpointError;
 use mosaud_core::atomic::atomic_write;
 use mosaud_core::checkpoint::sha256_file;
@@ -68,6 +68,17 @@ pub enum RunCheckpointError {
 /// `(prefix, component)` of the state file, in a fixed order.
 /// The state's parts under their prefixes; the planner's and the dynamics model's only in a
 /// MoSAUD run.
+/// Every config key a resume may change (dotted): each component's [`ResumeRules`] list,
+/// prefixed, then the planning settings' own.
+fn may_change_on_resume(planning: &[String]) -> Vec<String> {
+    let prefixed = |section: &str, keys: &[&str]| keys.iter().map(|k| format!("{section}.{k}")).collect::<Vec<_>>();
+    let mut keys = prefixed("online", OnlineConfig::MAY_CHANGE_ON_RESUME);
+    keys.extend(prefixed("sac", SacConfig::MAY_CHANGE_ON_RESUME));
+    keys.extend(prefixed("explore", ExploreConfig::MAY_CHANGE_ON_RESUME));
+    keys.extend(planning.iter().cloned());
+    keys
+}
+
 fn components(run: &OnlineRun) -> Vec<(&'static str, &dyn Checkpointable)> {
     let mut parts: Vec<(&'static str, &dyn Checkpointable)> = vec![
         ("sac.", &run.agent),
@@ -112,26 +123,38 @@ impl OnlineRun {
         Ok(())
     }
 
-    /// Logs each component whose `precision` differs from the saved run's. Only the rounding
-    /// changes: weights and Adam state are fp32 in either precision.
+    /// Logs each component whose `precision` differs from the saved run's (the planning
+    /// settings' precision keys included). Only the rounding changes: weights and Adam state
+    /// are fp32 in either precision.
     fn note_precision_changes(&self, meta: &RunMeta) {
-        let dynamics_precision = |settings: Option<&serde_json::Value>| {
-            settings.and_then(|v| v["dynamics"]["precision"].as_str()).unwrap_or("fp32").to_string()
-        };
-        let now_planning = self.planning.as_ref().map(|p| &p.settings);
-        let pairs = [
-            ("sac", meta.sac.precision().name().to_string(), self.agent.config().precision().name().to_string()),
+        let mut pairs = vec![
             (
-                "explore",
+                "sac.precision".to_string(),
+                meta.sac.precision().name().to_string(),
+                self.agent.config().precision().name().to_string(),
+            ),
+            (
+                "explore.precision".to_string(),
                 meta.explore.precision().name().to_string(),
                 self.explore.reward.config().precision().name().to_string(),
             ),
-            ("dynamics", dynamics_precision(meta.planning.as_ref()), dynamics_precision(now_planning)),
         ];
+        if let Some(p) = &self.planning {
+            // An unset key is an fp32 one (saved configs leave it out).
+            let at = |v: Option<&serde_json::Value>, key: &str| {
+                v.and_then(|v| key.split('.').try_fold(v, |v, k| v.get(k)))
+                    .and_then(|v| v.as_str())
+                    .unwrap_or("fp32")
+                    .to_string()
+            };
+            for key in p.settings_may_change.iter().filter(|k| k.ends_with("precision")) {
+                pairs.push((key.clone(), at(meta.planning.as_ref(), key), at(Some(&p.settings), key)));
+            }
+        }
         let changes: Vec<String> = pairs
             .iter()
             .filter(|(_, saved, now)| saved != now)
-            .map(|(key, saved, now)| format!("{key}.precision {saved} → {now}"))
+            .map(|(key, saved, now)| format!("{key} {saved} → {now}"))
             .collect();
         if !changes.is_empty() {
             tracing::info!(target: "mosaud_online",
@@ -176,19 +199,20 @@ impl OnlineRun {
             planning: &'a Option<serde_json::Value>,
         }
         let now = self.planning.as_ref().map(|p| p.settings.clone());
+        let planning_may_change = self.planning.as_ref().map_or(&[][..], |p| &p.settings_may_change[..]);
         changed.extend(
             changed_fields(&Settings { planning: &meta.planning }, &Settings { planning: &now })
                 .into_iter()
                 .map(|k| k.trim_start_matches("planning.").to_string())
-                .filter(|k| k != "dynamics.precision"),
+                .filter(|k| !planning_may_change.contains(k)),
         );
         if !changed.is_empty() {
+            let may_change = may_change_on_resume(planning_may_change);
             return Err(mismatch(format!(
-                "{} differ from the values saved in {} (only online.{}, sac.{}, explore.precision and dynamics.precision may change on resume)",
+                "{} differ from the values saved in {} (only {} may change on resume)",
                 changed.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", "),
                 meta_path.display(),
-                <OnlineConfig as mosaud_base::config::ResumeRules>::MAY_CHANGE_ON_RESUME.join(", online."),
-                <SacConfig as mosaud_base::config::ResumeRules>::MAY_CHANGE_ON_RESUME.join(", sac.")
+                may_change.join(", ")
             )));
         }
         if meta.provenance.skills_weights_sha256 != provenance.skills_weights_sha256 {

@@ -24,4 +24,7 @@ pub struct Planning {
     /// The resolved `[planner]` and `[dynamics]` settings, kept in the checkpoint so that a
     /// resume with other settings is refused by key.
     pub settings: serde_json::Value,
+    /// The keys of `settings` (dotted, e.g. `dynamics.precision`) that a resume may change;
+    /// the rest must equal the checkpoint's.
+    pub settings_may_change: Vec<String>,
 }

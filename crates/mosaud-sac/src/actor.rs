@@ -10,7 +10,7 @@
 //! weights (cast at every forward, gradients back through the cast); the heads' outputs are
 //! cast to fp32 before the clip, so samples and log-densities are fp32.
 
-use mosaud_nn::precision::cast;
+use mosaud_nn::precision::{cast, linear_in};
 use mosaud_nn::{Init, Mlp, MlpConfig, Precision};
 use tch::nn::{self, ModuleT};
 use tch::{Kind, Tensor};
@@ -107,7 +107,7 @@ impl Actor {
             let h = self.trunk.forward_t(s, false);
             return TanhGaussian { mean: h.apply(&self.mean), log_std: h.apply(&self.log_std).clamp(lo, hi) };
         }
-        let dense = |x: &Tensor, w: &Tensor, b: &Tensor| x.linear(&cast(w, self.kind), Some(cast(b, self.kind)));
+        let dense = |x: &Tensor, w: &Tensor, b: &Tensor| linear_in(x, w, Some(b), self.kind);
         let h = self.trunk_layers.iter().fold(cast(s, self.kind), |h, (w, b)| dense(&h, w, b).relu());
         let head = |l: &nn::Linear| cast(&dense(&h, &l.ws, l.bs.as_ref().expect("heads have biases")), Kind::Float);
         TanhGaussian { mean: head(&self.mean), log_std: head(&self.log_std).clamp(lo, hi) }

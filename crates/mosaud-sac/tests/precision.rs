@@ -7,18 +7,15 @@
 //! n roundings to bf16 on a quantity's path give a normwise relative error u·√(n/3),
 //! u = 2⁻⁸; each ReLU or clip a gradient passes adds √(2ρ/π) for the relative error ρ of
 //! the kink's input (its mask flips where the input is near the kink); errors add in
-//! quadrature. The tests allow `SAFETY` times the model.
+//! quadrature. The tests allow `MODEL_SAFETY` times the model.
 
 use mosaud_nn::Precision;
 use mosaud_nn::precision::{bf16_rms_relative_error, kink_gradient_relative_error};
+use mosaud_nn::precision_check::{MODEL_SAFETY, assert_within_model, relative_error};
 use mosaud_sac::CriticEnsemble;
 use mosaud_sac::actor::{Actor, TanhGaussian};
 use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
-
-/// Over the model: it takes every rounding's gain to the output as 1; the measured errors
-/// are 0.5–0.8 of the model (the tests print both).
-const SAFETY: f64 = 1.5;
 
 /// Reference sizes: 30 + 8 inputs, 3 × 256, ten critics, batch 256.
 const OBS: i64 = 30;
@@ -37,12 +34,6 @@ fn torch_turn() -> std::sync::MutexGuard<'static, ()> {
     guard
 }
 
-/// ‖a − b‖ / ‖b‖.
-fn rel(a: &Tensor, b: &Tensor) -> f64 {
-    let (a, b) = (a.to_kind(Kind::Double), b.to_kind(Kind::Double));
-    (&a - &b).norm().double_value(&[]) / b.norm().double_value(&[])
-}
-
 /// The modelled RMS error of `roundings` roundings plus the kinks whose inputs carry
 /// `kink_roundings` roundings each.
 fn model(roundings: usize, kink_roundings: &[usize]) -> f64 {
@@ -54,13 +45,12 @@ fn model(roundings: usize, kink_roundings: &[usize]) -> f64 {
     (rounding * rounding + kinks).sqrt()
 }
 
-/// Asserts `got` within `SAFETY`·model of `want`; returns (error, tolerance).
+/// Asserts `got` (f32) within [`MODEL_SAFETY`]·model of `want`; returns (error, tolerance).
+/// The measured errors are 0.5–0.8 of the model.
 fn check(name: &str, got: &Tensor, want: &Tensor, model: f64) -> (f64, f64) {
-    let (e, tol) = (rel(got, want), SAFETY * model);
-    println!("{name:<22} relative error {e:.5}  model {model:.5}  tolerance {tol:.5}");
     assert_eq!(got.kind(), Kind::Float, "{name}: fp32 in either precision");
-    assert!(e > 0.0 && e <= tol, "{name}: relative error {e:.5} > tolerance {tol:.5}");
-    (e, tol)
+    let e = relative_error(got, want);
+    (e, assert_within_model(name, e, model, MODEL_SAFETY))
 }
 
 /// Moves the biases and LayerNorm parameters off their initial values (scale 1 and zero
@@ -124,8 +114,12 @@ fn critic_ensemble_in_bf16_matches_fp32_within_the_rounding_model() {
     // Tight enough to fail: the bf16 result with its error made four times as large, or 2 %
     // too large throughout (a systematic error), is refused.
     let worse = &q16 + (&q16 - &q32) * 3.0;
-    assert!(rel(&worse, &q32) > tol, "Q: four times the error ({:.5}) passes, the tolerance is loose", 4.0 * e);
-    assert!(rel(&(&q16 * 1.02), &q32) > tol, "Q: 2 % too large passes");
+    assert!(
+        relative_error(&worse, &q32) > tol,
+        "Q: four times the error ({:.5}) passes, the tolerance is loose",
+        4.0 * e
+    );
+    assert!(relative_error(&(&q16 * 1.02), &q32) > tol, "Q: 2 % too large passes");
     for ((name, a), (_, b)) in g16.iter().zip(&g32) {
         let l = if name == "input" { 0 } else { layer_of(name) };
         let (e, tol) = check(&format!("grad {name}"), a, b, critic_gradient(l));

@@ -1,7 +1,7 @@
 //! An MLP trunk with diagonal-Gaussian heads (jaxrl's `Normal` policy): the state prior and
 //! the skill decoder.
 
-use mosaud_nn::precision::{Precision, cast};
+use mosaud_nn::precision::{Precision, cast, linear_in};
 use mosaud_nn::{Init, Mlp, MlpConfig};
 use tch::nn::{self, Module, ModuleT};
 use tch::{Kind, Tensor};
@@ -71,6 +71,5 @@ impl GaussianMlp {
 
 /// `x·Wᵀ + b` with `x` and the parameters cast to `precision`, the output in f32.
 pub(crate) fn dense_in(x: &Tensor, l: &nn::Linear, precision: Precision) -> Tensor {
-    let k = precision.kind();
-    cast(&cast(x, k).linear(&cast(&l.ws, k), l.bs.as_ref().map(|b| cast(b, k))), Kind::Float)
+    cast(&linear_in(x, &l.ws, l.bs.as_ref(), precision.kind()), Kind::Float)
 }

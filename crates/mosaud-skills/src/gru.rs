@@ -34,7 +34,7 @@ mod fused;
 
 pub use fused::GruTape;
 use mosaud_nn::Init;
-use mosaud_nn::precision::{Precision, cast};
+use mosaud_nn::precision::{Precision, cast, matmul_in};
 use std::cell::RefCell;
 use tch::{Kind, Tensor, nn};
 
@@ -125,7 +125,7 @@ impl BiGru {
         // once, then one bmm gives both directions' input gates for every step, already in
         // step order: gates[k] = [fwd at t = k, bwd at t = T−1−k].
         let x2 = Tensor::stack(&[x.shallow_clone(), x.flip([1])], 0).reshape([2, b * t, input]);
-        let gi = cast(&cast(&x2, kind).bmm(&cast(&l.w_ih, kind).transpose(1, 2)), Kind::Float) + l.b_ih.unsqueeze(1); // [2, B·T, 3H]
+        let gi = matmul_in(&x2, &cast(&l.w_ih, kind).transpose(1, 2), kind) + l.b_ih.unsqueeze(1); // [2, B·T, 3H]
         // unbind/split/chunk rather than select/narrow: their backward is one stack/cat,
         // where select/narrow would materialise a zero tensor of the full input per slice.
         let steps = gi.view([2, b, t, h3]).unbind(2); // T × [2, B, 3H]
@@ -145,7 +145,7 @@ impl BiGru {
                     (1.0 - &rz[1]) * n
                 }
                 Some(h) => {
-                    let gh = cast(&cast(h, kind).bmm(&w_hh_t), Kind::Float).split_with_sizes([2 * hd, hd], 2); // [2, B, 3H]
+                    let gh = matmul_in(h, &w_hh_t, kind).split_with_sizes([2 * hd, hd], 2); // [2, B, 3H]
                     let rz = (g_rz + &gh[0]).sigmoid().chunk(2, 2);
                     let n = (g_n + &rz[0] * (&gh[1] + &b_hn)).tanh();
                     // (1 − z)·n + z·h, written with one fewer temporary.

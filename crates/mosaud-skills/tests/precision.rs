@@ -7,7 +7,9 @@
 
 use mosaud_nn::Precision;
 use mosaud_nn::precision::{amx_bf16_available, bf16_rms_relative_error};
-use mosaud_nn::precision_check::{dense_forward_roundings, dense_gradient_error, relative_error};
+use mosaud_nn::precision_check::{
+    MODEL_SAFETY, assert_within_model, dense_forward_roundings, dense_gradient_error, relative_error,
+};
 use mosaud_skills::{SkillVae, SkillsConfig, VaeLoss};
 use tch::{Device, Kind, Tensor};
 
@@ -69,11 +71,8 @@ fn compare(l32: &VaeLoss, g32: &[(String, Tensor)], l16: &VaeLoss, g16: &[(Strin
     assert!(g16.iter().all(|(n, _)| 1.5 * gradient_model(n) < 0.2), "a tolerance admits a 20 % error");
 }
 
-/// 1.5 × the model, as for the other networks.
 fn check(name: &str, e: f64, model: f64) {
-    let tol = 1.5 * model;
-    println!("{name:<40} relative error {e:.5}  model {model:.5}  tolerance {tol:.5}");
-    assert!(e > 0.0 && e <= tol, "{name}: relative error {e:.5} > tolerance {tol:.5}");
+    assert_within_model(name, e, model, MODEL_SAFETY);
 }
 
 /// The model of a parameter's gradient: the dense-ReLU model for the MLPs (prior and decoder

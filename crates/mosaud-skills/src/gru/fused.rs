@@ -10,7 +10,7 @@
 //! Parameter gradients that exist already are accumulated by the matmuls themselves (β = 1).
 
 use super::{BiGru, Layer};
-use mosaud_nn::precision::{Precision, cast};
+use mosaud_nn::precision::{Precision, matmul_in};
 use mosaud_nn::tensor_memory::{f32_slice, is_cpu_f32, raw_rows};
 use mosaud_nn::{gru_cell, omp};
 use tch::{Device, Kind, Tensor};
@@ -21,15 +21,6 @@ pub struct GruTape {
     layers: Vec<LayerTape>,
     /// The matmuls' precision, the backward's as well as the forward's.
     precision: Precision,
-}
-
-/// `a · b` (`mm` for rank 2, `bmm` for rank 3) with both operands cast to bf16 and the
-/// product cast back to f32: torch 2.15's CPU matmuls give bf16 operands no f32 output, so
-/// the product is rounded once to bf16 (oneDNN accumulates in f32 before that).
-fn bf16_product(a: &Tensor, b: &Tensor) -> Tensor {
-    let (a, b) = (cast(a, Kind::BFloat16), cast(b, Kind::BFloat16));
-    let p = if a.dim() == 2 { a.mm(&b) } else { a.bmm(&b) };
-    cast(&p, Kind::Float)
 }
 
 #[derive(Debug)]
@@ -92,7 +83,7 @@ impl BiGru {
 
     /// [`BiGru::forward_taped`] with the matmuls (here and in [`BiGru::backward_taped`]) in
     /// `precision` (runnable here). bf16: each matmul's operands are cast to bf16 and its
-    /// product back to f32 ([`bf16_product`]); the cells, states, gates and gradient sums stay
+    /// product back to f32 ([`matmul_in`]); the cells, states, gates and gradient sums stay
     /// f32. fp32 is exactly `forward_taped`.
     pub fn forward_taped_in(&self, x: &Tensor, precision: Precision) -> (Tensor, GruTape) {
         assert!(Self::fused_supported(x), "BiGru::forward_taped needs an f32 CPU input");
@@ -151,7 +142,7 @@ impl BiGru {
             Precision::Fp32 => l.b_ih.view([-1]).addmm_out(&gi, &x2, &w_ih_t), // [B·T, 2·3H]
             Precision::Bf16 => {
                 let mut gi = gi;
-                gi.copy_(&(bf16_product(&x2, &w_ih_t) + l.b_ih.view([-1])));
+                gi.copy_(&(matmul_in(&x2, &w_ih_t, Kind::BFloat16) + l.b_ih.view([-1])));
                 gi
             }
         };
@@ -177,7 +168,7 @@ impl BiGru {
                 let h = states.select(1, k as i64 - 1);
                 match precision {
                     Precision::Fp32 => h.bmm(&w_hh_t),
-                    Precision::Bf16 => bf16_product(&h, &w_hh_t),
+                    Precision::Bf16 => matmul_in(&h, &w_hh_t, Kind::BFloat16),
                 }
             }); // [2, B, 3H]
             // SAFETY: `gh` is this step's fresh matmul output, only read.
@@ -223,7 +214,7 @@ impl BiGru {
         acc: Option<[Tensor; 4]>,
         precision: Precision,
     ) -> (Tensor, Option<[Tensor; 4]>) {
-        let bf16 = precision == Precision::Bf16;
+        let (bf16, kind) = (precision == Precision::Bf16, precision.kind());
         let LayerTape { x: x2, states, saved } = tape;
         let (hd, h3) = (self.hidden as usize, 3 * self.hidden as usize);
         let (bt, input) = x2.size2().expect("tape input is [B·T, in]");
@@ -287,7 +278,7 @@ impl BiGru {
                 // ∂L/∂h_{k−1} = z ⊙ dh (direct) + dgh_k · W_hh
                 let dgh_k = dgh_all.select(1, k as i64);
                 dh_next = if bf16 {
-                    &dh_prev + bf16_product(&dgh_k, &l.w_hh)
+                    &dh_prev + matmul_in(&dgh_k, &l.w_hh, Kind::BFloat16)
                 } else {
                     dh_prev.baddbmm(&dgh_k, &l.w_hh, 1.0, 1.0)
                 };
@@ -300,18 +291,12 @@ impl BiGru {
         let dgh_n = dgh_all.narrow(3, 2 * hd as i64, hd as i64);
         let grads = match acc {
             Some([g_w_ih, mut g_w_hh, g_b_ih, mut g_b_hn]) if bf16 => {
-                let _ = g_w_ih.view([2 * h3 as i64, input]).g_add_(&bf16_product(&dgi.tr(), &x2));
-                let _ = g_w_hh.g_add_(&bf16_product(&dgh_t, &h_rec));
+                let _ = g_w_ih.view([2 * h3 as i64, input]).g_add_(&matmul_in(&dgi.tr(), &x2, Kind::BFloat16));
+                let _ = g_w_hh.g_add_(&matmul_in(&dgh_t, &h_rec, Kind::BFloat16));
                 let _ = g_b_ih.view([-1]).g_add_(&dgi.sum_dim_intlist([0i64].as_slice(), false, Kind::Float));
                 let _ = g_b_hn.g_add_(&dgh_n.sum_dim_intlist([1i64, 2].as_slice(), false, Kind::Float));
                 None
             }
-            None if bf16 => Some([
-                bf16_product(&dgi.tr(), &x2).view([2, h3 as i64, input]),
-                bf16_product(&dgh_t, &h_rec),
-                dgi.sum_dim_intlist([0i64].as_slice(), false, Kind::Float).view([2, h3 as i64]),
-                dgh_n.sum_dim_intlist([1i64, 2].as_slice(), false, Kind::Float),
-            ]),
             Some([g_w_ih, mut g_w_hh, g_b_ih, mut g_b_hn]) => {
                 let _ = g_w_ih.view([2 * h3 as i64, input]).addmm_(&dgi.tr(), &x2);
                 let _ = g_w_hh.baddbmm_(&dgh_t, &h_rec);
@@ -320,14 +305,14 @@ impl BiGru {
                 None
             }
             None => Some([
-                dgi.tr().mm(&x2).view([2, h3 as i64, input]),
-                dgh_t.bmm(&h_rec),
+                matmul_in(&dgi.tr(), &x2, kind).view([2, h3 as i64, input]),
+                matmul_in(&dgh_t, &h_rec, kind),
                 dgi.sum_dim_intlist([0i64].as_slice(), false, Kind::Float).view([2, h3 as i64]),
                 dgh_n.sum_dim_intlist([1i64, 2].as_slice(), false, Kind::Float),
             ]),
         };
         let w_ih = l.w_ih.view([-1, input]);
-        let dx = if bf16 { bf16_product(&dgi, &w_ih) } else { dgi.mm(&w_ih) }.view([b, t, input]);
+        let dx = matmul_in(&dgi, &w_ih, kind).view([b, t, input]);
         let [r, z, n, hn] = saved;
         self.give([dgi, dgh_all, dh_prev, states, r, z, n, hn]);
         (dx, grads)
