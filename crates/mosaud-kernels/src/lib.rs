@@ -10,10 +10,13 @@
 //! - [`raw_rows`]: disjoint mutable rows of one buffer, for loops that write rows from several
 //!   threads (the view `mosaud_nn::tensor_memory` builds over a tensor's memory).
 //! - [`norm_relu`]: LayerNorm + per-row scale and offset + ReLU in one pass over a row (the
-//!   critic ensemble's hidden layer in inference), for f32 or [`bf16`] storage.
+//!   critic ensemble's hidden layer in inference), for f32 or [`bf16`] storage;
+//!   [`norm_relu_grad`]: the same in training (forward keeping its statistics, backward).
 
 pub mod bf16;
 pub mod fast_math;
 pub mod gru_cell;
+mod multiversion;
 pub mod norm_relu;
+pub mod norm_relu_grad;
 pub mod raw_rows;

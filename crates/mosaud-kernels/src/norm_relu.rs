@@ -7,14 +7,16 @@
 //! row is rounded once, at the store.
 
 use crate::bf16::Lane;
+pub(crate) use crate::multiversion::multiversioned;
+use crate::norm_relu_grad::{RowStats, row_stats};
 
 /// Lanes of the partial sums: eight f32 accumulators let the reductions vectorise (a single
 /// running sum is a serial dependency chain the compiler may not reorder).
-const LANES: usize = 8;
+pub(crate) const LANES: usize = 8;
 
 /// Σ f(x) over `row`, in `LANES` partial sums added at the end.
 #[inline(always)]
-fn lane_sum<T: Lane>(row: &[T], f: impl Fn(f32) -> f32) -> f32 {
+pub(crate) fn lane_sum<T: Lane>(row: &[T], f: impl Fn(f32) -> f32) -> f32 {
     let mut acc = [0.0f32; LANES];
     let chunks = row.chunks_exact(LANES);
     let tail: f32 = chunks.remainder().iter().map(|x| f(x.load())).sum();
@@ -26,37 +28,12 @@ fn lane_sum<T: Lane>(row: &[T], f: impl Fn(f32) -> f32) -> f32 {
     acc.iter().sum::<f32>() + tail
 }
 
-/// Normalises `row` in place with `scale` and `offset` (each `row.len()` long) and `eps`.
-/// Two passes for the statistics (mean, then the squared deviations) so that the variance
-/// does not cancel; a third writes. An empty row is left as it is.
-pub fn norm_scale_shift_relu<T: Lane>(row: &mut [T], scale: &[f32], offset: &[f32], eps: f32) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F (checked just above).
-            return unsafe { norm_avx512(row, scale, offset, eps) };
-        }
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (checked just above).
-            return unsafe { norm_avx2(row, scale, offset, eps) };
-        }
-    }
-    norm_portable(row, scale, offset, eps);
-}
-
-// The same code compiled for AVX-512 and AVX2 instead of SSE2, chosen at run time, as in
-// `gru_cell`. Plain `*` and `+` and the same `LANES` partial sums in every version, so all
-// give the same bits; under Miri the detection reports neither and the portable one runs.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn norm_avx512<T: Lane>(row: &mut [T], scale: &[f32], offset: &[f32], eps: f32) {
-    norm_portable(row, scale, offset, eps);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn norm_avx2<T: Lane>(row: &mut [T], scale: &[f32], offset: &[f32], eps: f32) {
-    norm_portable(row, scale, offset, eps);
+multiversioned! {
+    /// Normalises `row` in place with `scale` and `offset` (each `row.len()` long) and `eps`.
+    /// Two passes for the statistics (mean, then the squared deviations) so that the variance
+    /// does not cancel; a third writes. An empty row is left as it is.
+    pub fn norm_scale_shift_relu<T: Lane>(row: &mut [T], scale: &[f32], offset: &[f32], eps: f32) -> ()
+        => norm_portable
 }
 
 #[inline(always)]
@@ -71,9 +48,7 @@ fn norm_portable<T: Lane>(row: &mut [T], scale: &[f32], offset: &[f32], eps: f32
     if w == 0 {
         return;
     }
-    let mean = lane_sum(row, |x| x) / w as f32;
-    let var = lane_sum(row, |x| (x - mean) * (x - mean)) / w as f32;
-    let r = 1.0 / (var + eps).sqrt();
+    let RowStats { mean, rstd: r } = row_stats(row, eps);
     // Plain `*` and `+`, not `mul_add`: without the FMA target feature `mul_add` is a libm call.
     for ((x, &s), &o) in row.iter_mut().zip(scale).zip(offset) {
         *x = T::store(((x.load() - mean) * r * s + o).max(0.0));

@@ -6,7 +6,9 @@
 //! - [`init`]: Flax/JAX initialisers (xavier-uniform, variance scaling, lecun-normal).
 //! - [`mlp`]: a configurable MLP (hidden sizes, activation, LayerNorm with eps, dropout).
 //! - [`norm_relu`]: the critic ensemble's LayerNorm + per-member affine + ReLU in one pass,
-//!   in place, for inference (f32 or bf16).
+//!   in place, for inference (f32 or bf16); [`norm_relu_grad`]: the same for training
+//!   (forward keeping its statistics, hand-written backward).
+//! - [`grad`]: storing the gradients of hand-written backward passes where autograd would.
 //! - [`adam`]: Adam/AdamW with checkpointable state, golden-tested against torch.
 //! - [`lr_schedule`]: learning-rate factors by step (constant, as the reference, or a decay).
 //! - [`polyak`]: Polyak averaging of weights (EMA of a model; SAC's target networks).
@@ -26,11 +28,13 @@
 //!   arithmetic is slow), switched in a small C shim.
 
 pub mod adam;
+pub mod grad;
 pub mod heap;
 pub mod init;
 pub mod lr_schedule;
 pub mod mlp;
 pub mod norm_relu;
+pub mod norm_relu_grad;
 pub mod omp;
 pub mod polyak;
 pub mod precision;

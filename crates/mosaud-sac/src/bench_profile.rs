@@ -1,6 +1,7 @@
 //! `mosaud sac bench --profile`: where a critic step's time goes in each precision. The step
 //! of [`crate::update::critic_step_with`] cut into its phases (each timed alone, the
-//! precisions taking turns), and the single ops at the step's shapes (casts, the batched
+//! precisions taking turns; the critics' loss and gradient both by autograd and by the
+//! hand-written pass that the bf16 step runs), and the single ops at the step's shapes (casts, the batched
 //! matmuls, LayerNorm, the elementwise passes), forward only.
 
 use crate::bench::{BenchOptions, Timing, agents, time};
@@ -20,8 +21,14 @@ pub struct ProfileRow {
 /// The phases of a critic step, then the ops of one critics' forward.
 pub fn profile(config: &SacConfig, opts: &BenchOptions) -> Vec<ProfileRow> {
     let (mut agents, batches) = agents(config, opts);
-    let names =
-        ["target (actor at s′ + drawn target critics)", "critics forward + loss", "backward", "Adam step", "Polyak"];
+    let names = [
+        "target (actor at s′ + drawn target critics)",
+        "critics forward + loss (autograd)",
+        "backward (autograd)",
+        "forward + loss + backward by hand (bf16 step)",
+        "Adam step",
+        "Polyak",
+    ];
     let mut ms = vec![vec![Vec::new(); agents.len()]; names.len()];
     for i in 0..(opts.warmup + opts.steps.max(1)) {
         let b = &batches[i % batches.len()];
@@ -43,10 +50,15 @@ pub fn profile(config: &SacConfig, opts: &BenchOptions) -> Vec<ProfileRow> {
                 a.critic_opt.zero_grad();
                 loss.backward();
             });
+            // The hand-written pass (`CriticEnsemble::mse_backward`), which the bf16 step runs; in
+            // fp32 too, for comparison. Its gradient replaces autograd's for the Adam step.
+            let input = Tensor::cat(&[&b.obs, &b.skills], 1);
+            let t_by_hand =
+                if a.critic.can_train_fused() { time(|| drop(a.critic.mse_backward(&input, &y))) } else { f64::NAN };
             let t_adam = time(|| a.critic_opt.step());
             let t_polyak = time(|| polyak_update(&a.target_vs, &a.critic_vs, 1.0 - c.tau));
             if i >= opts.warmup {
-                for (row, t) in ms.iter_mut().zip([t_target, t_forward, t_backward, t_adam, t_polyak]) {
+                for (row, t) in ms.iter_mut().zip([t_target, t_forward, t_backward, t_by_hand, t_adam, t_polyak]) {
                     row[k].push(t);
                 }
             }

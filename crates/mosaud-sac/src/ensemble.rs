@@ -13,6 +13,8 @@
 //! matmul) took 13.5 against 9.3 ms per ten-critic forward + backward in torch eager, for
 //! the same error (docs/precision.md).
 
+mod train;
+
 use mosaud_nn::Precision;
 use mosaud_nn::norm_relu;
 use mosaud_nn::precision::cast;

@@ -39,9 +39,18 @@ pub fn critic_target(agent: &SacAgent, batch: &SkillBatch, next_noise: &Tensor, 
 /// then the Polyak update of the targets.
 pub fn critic_step_with(agent: &mut SacAgent, batch: &SkillBatch, next_noise: &Tensor, members: &Tensor) -> Metrics {
     let y = critic_target(agent, batch, next_noise, members);
-    let q = agent.critic.q(&batch.obs, &batch.skills);
-    let loss = (&q - y.unsqueeze(0)).square().mean(Kind::Float);
-    agent.critic_opt.backward_step(&loss);
+    let (loss, q) = if agent.critic.trains_fused() {
+        // bf16 on the CPU: the same loss and gradient by the hand-written backward (which
+        // sets the gradients, so no zero_grad).
+        let out = agent.critic.mse_backward(&Tensor::cat(&[&batch.obs, &batch.skills], 1), &y);
+        agent.critic_opt.step();
+        out
+    } else {
+        let q = agent.critic.q(&batch.obs, &batch.skills);
+        let loss = (&q - y.unsqueeze(0)).square().mean(Kind::Float);
+        agent.critic_opt.backward_step(&loss);
+        (loss, q)
+    };
     polyak_update(&agent.target_vs, &agent.critic_vs, 1.0 - agent.config.tau);
     agent.critic_steps += 1;
     let mut m = Metrics::new();

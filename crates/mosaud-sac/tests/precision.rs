@@ -203,3 +203,44 @@ fn critic_inference_in_bf16_takes_the_fused_pass_within_the_rounding_model() {
     let pair = tch::no_grad(|| bf16.forward_members(&x, &members));
     assert!(pair.equal(&fused.index_select(0, &members)), "a subset's fused pass picks its members' scale and offset");
 }
+
+/// The bf16 critic step's hand-written loss gradient (`CriticEnsemble::mse_backward`, fused
+/// LayerNorm + affine + ReLU tails): in fp32 it is autograd's up to f32 rounding (its
+/// algebra), in bf16 within the rounding model of fp32 autograd, as eager bf16 is.
+#[test]
+fn the_hand_written_critic_loss_gradient_is_autograds_within_rounding() {
+    let _turn = torch_turn();
+    let x = Tensor::randn([BATCH, OBS + SKILL], (Kind::Float, Device::Cpu));
+    let y = Tensor::randn([BATCH], (Kind::Float, Device::Cpu));
+    // The same weights every time; (loss, Q, gradients by name) of mean (Q − y)².
+    let pass = |p: Precision, by_hand: bool| {
+        tch::manual_seed(7);
+        let vs = VarStore::new(Device::Cpu);
+        let c = CriticEnsemble::new(&vs.root(), OBS + SKILL, &HIDDEN, 10, Some(1e-6)).with_precision(p);
+        perturb(&vs);
+        let (loss, q) = if by_hand {
+            c.mse_backward(&x, &y)
+        } else {
+            let q = c.forward(&x);
+            let loss = (&q - y.unsqueeze(0)).square().mean(Kind::Float);
+            loss.backward();
+            (loss.detach(), q.detach())
+        };
+        let mut grads: Vec<(String, Tensor)> = vs.variables().into_iter().map(|(n, t)| (n, t.grad())).collect();
+        grads.sort_by(|a, b| a.0.cmp(&b.0));
+        (loss, q, grads)
+    };
+    let (l32, q32, g32) = pass(Precision::Fp32, false);
+    let (l_hand, q_hand, g_hand) = pass(Precision::Fp32, true);
+    assert!(relative_error(&l_hand, &l32) < 1e-6 && relative_error(&q_hand, &q32) < 1e-6, "fp32 loss and Q");
+    for ((name, a), (_, b)) in g_hand.iter().zip(&g32) {
+        let e = relative_error(a, b);
+        println!("{:<40} fp32 by hand against autograd {e:.2e}", format!("grad {name}"));
+        assert!(e < 1e-5, "grad {name}: the hand-written fp32 gradient is {e:.2e} off autograd's");
+    }
+    let (_, q16, g16) = pass(Precision::Bf16, true);
+    check("Q, bf16 by hand", &q16, &q32, model(CRITIC_OUT, &[]));
+    for ((name, a), (_, b)) in g16.iter().zip(&g32) {
+        check(&format!("grad {name}, bf16 by hand"), a, b, critic_gradient(layer_of(name)));
+    }
+}

@@ -10,6 +10,7 @@
 //! Parameter gradients that exist already are accumulated by the matmuls themselves (β = 1).
 
 use super::{BiGru, Layer};
+use mosaud_nn::grad::add_to_grad;
 use mosaud_nn::precision::{Precision, matmul_in};
 use mosaud_nn::tensor_memory::{f32_slice, is_cpu_f32, raw_rows};
 use mosaud_nn::{gru_cell, omp};
@@ -31,19 +32,6 @@ struct LayerTape {
     states: Tensor,
     /// r, z, n and hn = W_hn h + b_hn per step, each `[2, T, B, H]`.
     saved: [Tensor; 4],
-}
-
-/// Adds `g` into `p`'s gradient, creating it on first use (as `backward()` accumulates).
-fn add_to_grad(p: &Tensor, g: &Tensor) {
-    let mut grad = p.grad();
-    if grad.defined() {
-        tch::no_grad(|| {
-            let _ = grad.g_add_(g);
-        });
-    } else {
-        // tch cannot set `.grad` directly; a backward of ⟨p, g⟩ creates it equal to g.
-        (p * g.detach()).sum(Kind::Float).backward();
-    }
 }
 
 impl BiGru {
