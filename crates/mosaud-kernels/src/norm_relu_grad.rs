@@ -1,8 +1,9 @@
 //! The critic ensemble's hidden-layer tail for training: LayerNorm (no affine), a per-row
 //! scale and offset, ReLU, forward keeping what the backward needs (the input and two
 //! numbers per row), and the backward of one row. Eager autograd runs about eight passes
-//! over `[E, B, W]` for the pair and, in bf16, converts at each; this is two forward passes
-//! and two backward ones, in f32 whatever the storage, rounding once at each store.
+//! over `[E, B, W]` for the pair and, in bf16, converts at each; this is three passes
+//! forward (two for the statistics) and two backward, in f32 whatever the storage, rounding
+//! once at each store.
 //!
 //! Forward, as [`crate::norm_relu`]: x̂ = (z − μ)·r, a = x̂·scale + offset, y = max(0, a),
 //! with μ the row's mean and r = 1/√(σ² + ε). Backward, for the cotangent dy of y:

@@ -65,9 +65,6 @@ pub enum RunCheckpointError {
     Mismatch { dir: PathBuf, detail: String },
 }
 
-/// `(prefix, component)` of the state file, in a fixed order.
-/// The state's parts under their prefixes; the planner's and the dynamics model's only in a
-/// MoSAUD run.
 /// Every config key a resume may change (dotted): each component's [`ResumeRules`] list,
 /// prefixed, then the planning settings' own.
 fn may_change_on_resume(planning: &[String]) -> Vec<String> {
@@ -79,6 +76,9 @@ fn may_change_on_resume(planning: &[String]) -> Vec<String> {
     keys
 }
 
+/// `(prefix, component)` of the state file, in a fixed order.
+/// The state's parts under their prefixes; the planner's and the dynamics model's only in a
+/// MoSAUD run.
 fn components(run: &OnlineRun) -> Vec<(&'static str, &dyn Checkpointable)> {
     let mut parts: Vec<(&'static str, &dyn Checkpointable)> = vec![
         ("sac.", &run.agent),
@@ -140,7 +140,7 @@ impl OnlineRun {
             ),
         ];
         if let Some(p) = &self.planning {
-            // An unset key is an fp32 one (saved configs leave it out).
+            // Missing: a checkpoint from before the key existed, which ran in fp32.
             let at = |v: Option<&serde_json::Value>, key: &str| {
                 v.and_then(|v| key.split('.').try_fold(v, |v, k| v.get(k)))
                     .and_then(|v| v.as_str())

@@ -31,8 +31,9 @@ impl CriticEnsemble {
 
     /// The critic loss mean over members and rows of (Q_e(x_b) − y_b)², for `x [B, in]` and
     /// `y [B]` f32, with every parameter's `.grad` set to its gradient (replacing what it
-    /// held: no `zero_grad` needed). Returns the loss (a scalar) and Q `[E, B]`, f32, without autograd graphs.
-    /// Only where [`CriticEnsemble::can_train_fused`].
+    /// held: no `zero_grad` needed). Returns the loss (a scalar) and Q `[E, B]`, f32, without
+    /// autograd graphs. Only where [`CriticEnsemble::can_train_fused`]; not inside `no_grad`
+    /// (the first call creates the gradients through autograd: [`set_grad`]).
     pub fn mse_backward(&self, x: &Tensor, y: &Tensor) -> (Tensor, Tensor) {
         assert!(self.can_train_fused(), "CriticEnsemble::mse_backward: with LayerNorm on the CPU only");
         let (loss, q, grads) = tch::no_grad(|| self.mse_gradients(x, y));
@@ -51,7 +52,8 @@ impl CriticEnsemble {
         let last = w.len() - 1;
 
         // Forward, keeping every layer's input and each tail's row statistics.
-        // The input copied per member: a batch-strided (expanded) operand is slow in oneDNN.
+        // The input copied per member (small): the first layer's weight-gradient product with
+        // the expanded (batch-stride 0) operand measured ~25 % slower.
         let mut inputs = vec![cast(x, k).unsqueeze(0).expand([self.members, -1, -1], false).contiguous()];
         let mut saved = Vec::with_capacity(last);
         for (i, (scale, offset)) in self.norms.iter().enumerate() {
