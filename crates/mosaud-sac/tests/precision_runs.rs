@@ -1,7 +1,7 @@
 //! bf16 runs (issue 20): the same seed in the same precision on one thread repeats bit for
 //! bit, and a checkpoint written in one precision continues in the other (the state is the
-//! fp32 master weights and Adam moments in both). In its own test binary: torch's global RNG
-//! and thread count are not shared with other tests.
+//! fp32 master weights and Adam moments in both). In its own test binary, its tests taking
+//! turns: torch's global RNG and thread count are not shared with other tests.
 
 use mosaud_core::state::{Checkpointable, StateReader, read_state, write_state};
 use mosaud_core::{SkillBatch, ValueFunction};
@@ -33,12 +33,20 @@ fn trained(precision: Precision, seed: i64) -> (SacAgent, SkillBatch) {
     (a, batch)
 }
 
+/// Torch's RNG and thread count are global: the tests here take turns.
+static TORCH: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn torch_turn() -> std::sync::MutexGuard<'static, ()> {
+    TORCH.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn same_state(a: &SacAgent, b: &SacAgent) -> bool {
     a.state_tensors().iter().zip(b.state_tensors()).all(|((n, x), (m, y))| *n == m && x.equal(&y))
 }
 
 #[test]
 fn same_seed_same_precision_is_bit_identical_and_checkpoints_cross_precisions() {
+    let _turn = torch_turn();
     tch::set_num_threads(1);
     let amx = mosaud_nn::precision::amx_bf16_available();
     let (a, batch) = trained(Precision::Bf16, 4);
@@ -70,4 +78,43 @@ fn same_seed_same_precision_is_bit_identical_and_checkpoints_cross_precisions() 
         let m = update_round(&mut resumed, &[batch.slice(0, 32)]);
         assert!(m.get("training/critic_loss").is_some_and(f64::is_finite));
     }
+}
+
+/// A bf16 round samples the actor's target actions for all its minibatches in one call, with
+/// the per-step draws made up front in their order: the round equals critic steps one by one
+/// (each drawing its own noise and members), then the actor and temperature steps, bit for
+/// bit on one thread. A changed draw order would change every target. (On a CPU without AMX
+/// the agent runs in fp32 and both take the per-step path.)
+#[test]
+fn a_bf16_round_with_one_actor_call_equals_its_steps_one_by_one() {
+    use mosaud_sac::update::{actor_step, critic_step, temperature_step};
+    let _turn = torch_turn();
+    tch::set_num_threads(1);
+    let c = config(Precision::Bf16);
+    let batch = SkillBatch::random(96, c.obs_dim, c.skill_dim, Device::Cpu);
+    let parts = [batch.slice(0, 32), batch.slice(32, 32), batch.slice(64, 32)];
+    let agent = || {
+        tch::manual_seed(5);
+        SacAgent::new(&c, Device::Cpu)
+    };
+    let mut batched = agent();
+    tch::manual_seed(6);
+    update_round(&mut batched, &parts);
+    let mut stepped = agent();
+    tch::manual_seed(6);
+    for b in &parts {
+        critic_step(&mut stepped, b);
+    }
+    let entropy = actor_step(&mut stepped, &parts[2]).get("training/entropy").unwrap();
+    temperature_step(&mut stepped, entropy);
+    assert!(same_state(&batched, &stepped), "the batched round differs from its steps one by one");
+    // The check can fail: another draw order for the same steps changes the state.
+    let mut reordered = agent();
+    tch::manual_seed(6);
+    for b in parts.iter().rev() {
+        critic_step(&mut reordered, b);
+    }
+    let entropy = actor_step(&mut reordered, &parts[2]).get("training/entropy").unwrap();
+    temperature_step(&mut reordered, entropy);
+    assert!(!same_state(&batched, &reordered));
 }
