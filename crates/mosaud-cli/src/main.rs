@@ -8,6 +8,7 @@ mod dynamics_report;
 mod figure;
 mod plan;
 mod pretrain;
+mod progress_lines;
 mod render;
 mod sac;
 mod skills;

@@ -2,6 +2,7 @@
 //! skills when they are missing, then trains online in `online.out_dir`, resuming a run that
 //! is there.
 
+use crate::progress_lines::ProgressLines;
 use crate::stop_signals::StopSignals;
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -188,6 +189,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     let finish = {
         let bar = progress_bar(cfg.online.max_env_steps, run.counters().env_step);
+        let mut lines = ProgressLines::new(cfg.online.max_env_steps, run.counters().env_step, "env steps");
         let started = (std::time::Instant::now(), run.counters().env_step);
         let mut on_step = |p: &mosaud_online::Progress| {
             let signalled = signals.requested();
@@ -197,6 +199,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             bar.set_position(p.counters.env_step.min(p.max_env_steps));
             let sps = (p.counters.env_step - started.1) as f64 / started.0.elapsed().as_secs_f64().max(1e-9);
             let eval = p.last_eval_return.map_or("–".into(), |r| format!("{r:.2}"));
+            lines.update(p.counters.env_step, || format!("last eval return {eval}"));
             bar.set_message(format!("{sps:.0} env steps/s, last eval return {eval}"));
         };
         let f = train(&mut run, &run_dir, &mut log, &provenance, &stop, &mut on_step);

@@ -269,9 +269,16 @@ fn a_killed_and_resumed_planner_run_equals_an_uninterrupted_one() {
     // Another precision is not another run (fp32 weights and Adam state either way): the
     // finished fp32 run continues in bf16 for 280 more env steps, saying what changed.
     let more = ["--set", "online.planner=cem", "--set", "precision=bf16", "--set", "online.max_env_steps=1480"];
-    let out = mosaud().env("RUST_LOG", "info").args(train_args(root, "b", &more)).output().unwrap();
+    let out = mosaud()
+        .env("RUST_LOG", "info")
+        .env("MOSAUD_PROGRESS_EVERY_S", "0")
+        .args(train_args(root, "b", &more))
+        .output()
+        .unwrap();
     let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success(), "{text}");
+    // stderr is no terminal here: plain progress lines stand in for the bar.
+    assert!(text.contains("/1480 env steps (") && text.contains("env steps/s, ETA "), "{text}");
     let note = "resuming in another precision (sac.precision fp32 → bf16, explore.precision fp32 → bf16, dynamics.precision fp32 → bf16)";
     assert!(text.contains(note), "{text}");
     let meta: serde_json::Value = serde_json::from_str(&read(b.join("checkpoint/checkpoint.json"))).unwrap();
