@@ -3,6 +3,7 @@
 //! the checkpoint goes beside the skill checkpoint whose labels it learned from. Parses the
 //! flags; the work is `mosaud-dynamics`'s.
 
+use crate::progress_lines::ProgressLines;
 use crate::train::{PreparedSkills, TrainArgs, prepare_skills, resolve};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
@@ -104,9 +105,12 @@ pub fn pretrain_offline_dynamics(cfg: &MosaudConfig, prepared: &PreparedSkills) 
         )
         .expect("static template"),
     );
+    let mut lines = ProgressLines::new(p.max_steps as u64, 0, "steps");
     let report = pretrain_offline(&mut model, &train, &val, p, &mut |e| {
+        let msg = format!("held-out MSE {:.3e} (best {:.3e})", e.val_mse, e.best_val_mse);
         bar.set_position(e.step as u64);
-        bar.set_message(format!("held-out MSE {:.3e} (best {:.3e})", e.val_mse, e.best_val_mse));
+        lines.update(e.step as u64, || msg.clone());
+        bar.set_message(msg);
     })?;
     bar.finish();
     save_checkpoint(&dir, &model, &report, &provenance.skills_weights_sha256)?;

@@ -2,6 +2,7 @@
 //! a metrics CSV, and resumable checkpoints in `pretrain.out_dir`. SIGINT/SIGTERM stop it at
 //! the next checkpoint step (exit 130/143), where a resume continues bit for bit.
 
+use crate::progress_lines::ProgressLines;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use mosaud_config::MosaudConfig;
@@ -117,6 +118,8 @@ pub fn pretrain_until(cfg: &MosaudConfig, source: &str, stop: &dyn Fn() -> bool)
     );
     bar.set_position(run.step());
     bar.reset_eta();
+    let mut lines = ProgressLines::new(cfg.pretrain.steps, run.step(), "steps");
+    let mut last_val = String::from("no validation yet");
     // Run from checkpoint step to checkpoint step (the same steps, rows and checkpoints as
     // one call), so that a stop lands where a resume is exact: the RNG streams are reseeded
     // from (seed, step) only at multiples of `checkpoint_every`.
@@ -134,8 +137,10 @@ pub fn pretrain_until(cfg: &MosaudConfig, source: &str, stop: &dyn Fn() -> bool)
         let rows = run.run(Some(next), &mut |step, row| {
             bar.set_position(step);
             if let Some(r) = row {
-                bar.set_message(format!("val nll {:.3} kl {:.3}", r.val_nll, r.val_kl));
+                last_val = format!("val nll {:.3} kl {:.3}", r.val_nll, r.val_kl);
+                bar.set_message(last_val.clone());
             }
+            lines.update(step, || last_val.clone());
             if stop() && !step.is_multiple_of(every) {
                 bar.set_message("stop requested: finishing up to the next checkpoint");
             }

@@ -20,9 +20,12 @@ fn smoke_pretraining_writes_a_checkpoint_tied_to_the_skills() {
     ] {
         cmd.args(["--set", &set]);
     }
-    let out = cmd.output().unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    let out = cmd.env("MOSAUD_PROGRESS_EVERY_S", "0").output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{stdout}\n{stderr}");
+    // stderr is no terminal here: plain progress lines stand in for both pretrainings' bars.
+    assert!(stderr.contains("/30 steps (") && stderr.contains("steps/s, ETA "), "skills: {stderr}");
+    assert!(stderr.lines().any(|l| l.contains(" steps (") && l.contains("held-out MSE")), "dynamics: {stderr}");
     assert!(stdout.contains("held-out MSE") && stdout.contains("copy-the-state baseline"), "{stdout}");
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(root.join("pretrain/dynamics/dynamics.json")).unwrap()).unwrap();
