@@ -6,6 +6,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 use mosaud_plot::figure::{Figure, draw_figure};
 use mosaud_plot::figure_table::figure_table;
+use mosaud_plot::grid_record::copy_grid_record;
 use mosaud_plot::grid_runs::load_grid;
 use std::path::{Path, PathBuf};
 
@@ -29,7 +30,11 @@ Examples:
   mosaud figure --runs results/figure1
 
   # elsewhere, under another name (writes plots/fig1.png, plots/fig1.svg, plots/fig1.md)
-  mosaud figure --runs results/figure1 --out plots/fig1.png";
+  mosaud figure --runs results/figure1 --out plots/fig1.png
+
+  # the figure in docs/, with its record (each run's eval.csv and config.toml) to commit beside it
+  mosaud figure --runs results/figure1 --out docs/figure1.png --copy-runs docs/figure1-runs
+  mosaud figure --runs docs/figure1-runs --out /tmp/figure1.png    # redrawn from the record alone";
 
 #[derive(Args)]
 #[command(after_help = EXAMPLES)]
@@ -43,6 +48,12 @@ pub struct FigureArgs {
     /// PATH.svg and PATH.md (folders are created). Default: DIR/figure1.png.
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
+    /// Also copy the files the figure is drawn from (each drawn run's eval.csv and config.toml,
+    /// and manifest.json) into DIR, in the grid's layout: a few kilobytes per run, to keep in
+    /// version control beside the figure, from which `mosaud figure --runs DIR` redraws it
+    /// when the results folder (checkpoints, replays) is gone.
+    #[arg(long, value_name = "DIR")]
+    copy_runs: Option<PathBuf>,
 }
 
 /// The stem of the outputs: `out` without its `.png` or `.svg`; another extension is refused.
@@ -77,7 +88,12 @@ pub fn run(args: &FigureArgs) -> Result<()> {
     draw_figure(&png, &svg, &Figure::of(&grid))?;
     let table = figure_table(&grid);
     mosaud_base::atomic::atomic_write(&md, table.as_bytes())?;
-    println!("wrote {}, {} and {}\n", png.display(), svg.display(), md.display());
+    println!("wrote {}, {} and {}", png.display(), svg.display(), md.display());
+    if let Some(dest) = &args.copy_runs {
+        let files = copy_grid_record(&grid, dest).map_err(|e| anyhow::anyhow!("--copy-runs: {e}"))?;
+        println!("copied the record ({} files) to {}", files.len(), dest.display());
+    }
+    println!();
     print!("{table}");
     Ok(())
 }

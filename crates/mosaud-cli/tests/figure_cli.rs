@@ -44,6 +44,26 @@ fn a_tiny_grid_gives_the_three_files() {
     let md = std::fs::read_to_string(grid.join("figure1.md")).unwrap();
     assert!(stdout.ends_with(&md), "the printed table is the file's");
 
+    // The record: the figure redraws from the copied eval.csv and config.toml alone.
+    let record = tmp.path().join("record");
+    let out = tmp.path().join("first.png");
+    let (ok, stdout, stderr) = mosaud(&[
+        "figure",
+        "--runs",
+        grid.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--copy-runs",
+        record.to_str().unwrap(),
+    ]);
+    assert!(ok && stdout.contains("copied the record (4 files)"), "{stdout}\n{stderr}");
+    std::fs::remove_dir_all(&grid).unwrap();
+    let (ok, stdout, stderr) = mosaud(&["figure", "--runs", record.to_str().unwrap()]);
+    assert!(ok, "{stdout}\n{stderr}");
+    let redrawn = std::fs::read_to_string(record.join("figure1.md")).unwrap();
+    assert_eq!(redrawn, std::fs::read_to_string(tmp.path().join("first.md")).unwrap(), "the same table");
+    assert_eq!(redrawn, md);
+
     let (ok, stdout, _) = mosaud(&["figure", "--help"]);
     assert!(ok && stdout.contains("--runs <DIR>") && stdout.contains("bootstrap"), "{stdout}");
 }

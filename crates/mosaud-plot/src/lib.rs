@@ -13,7 +13,8 @@
 //! runs of the grid and says which are missing (expected from its manifest, read by
 //! [`grid_manifest`], or inferred from the folders), [`bootstrap`] computes the 95%
 //! percentile-bootstrap intervals over seeds, and [`figure_table`] writes the figure's
-//! markdown table.
+//! markdown table. [`grid_record`] copies the few files the figure is drawn from into a
+//! folder that can be committed, from which the figure redraws.
 //!
 //! Text is rendered from DejaVu Sans, a TrueType font embedded in the binary and registered
 //! with plotters' `ab_glyph` renderer ([`font`]), because a fresh machine has no system
@@ -33,6 +34,7 @@ mod figure_legend;
 pub mod figure_table;
 pub mod font;
 pub mod grid_manifest;
+pub mod grid_record;
 pub mod grid_runs;
 pub mod runs;
 pub mod summary;

@@ -1,0 +1,86 @@
+//! A grid's record: the small files the figure is drawn from (each run's `eval.csv` and
+//! `config.toml`, and the grid's `manifest.json`), copied into another folder in the same
+//! layout. A results folder holds checkpoints and replays of many megabytes and lives outside
+//! version control; the record is a few kilobytes per run and can be committed beside the
+//! figure, so that `mosaud figure --runs <record>` redraws it (and recomputes its table) after
+//! the results folder is gone.
+
+use crate::PlotError;
+use crate::grid_manifest::MANIFEST_FILE;
+use crate::grid_runs::{CONFIG_FILE, GridRuns};
+use crate::runs::EVAL_FILE;
+use std::path::{Path, PathBuf};
+
+/// Copies the record of `grid` (loaded from `grid.dir`) into `dest`, atomically file by file,
+/// and returns the files written. Only the runs with a curve are copied; files already in
+/// `dest` for other runs are left alone. `dest` must not be the grid's own folder.
+pub fn copy_grid_record(grid: &GridRuns, dest: &Path) -> Result<Vec<PathBuf>, PlotError> {
+    let same = |a: &Path, b: &Path| match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    };
+    if same(&grid.dir, dest) {
+        return Err(PlotError::Invalid(format!(
+            "the record folder {} is the grid's own folder: name another one, e.g. docs/figure1-runs",
+            dest.display()
+        )));
+    }
+    let mut written = Vec::new();
+    let mut copy = |from: PathBuf, to: PathBuf| -> Result<(), PlotError> {
+        let bytes = std::fs::read(&from).map_err(|source| PlotError::Read { path: from.clone(), source })?;
+        mosaud_base::atomic::atomic_write(&to, &bytes)?;
+        written.push(to);
+        Ok(())
+    };
+    for dataset in &grid.datasets {
+        for method in &dataset.methods {
+            for run in &method.runs {
+                let to = dest.join(&dataset.dataset).join(format!("{}-seed{}", method.method, run.seed));
+                copy(run.dir.join(EVAL_FILE), to.join(EVAL_FILE))?;
+                if run.dir.join(CONFIG_FILE).is_file() {
+                    copy(run.dir.join(CONFIG_FILE), to.join(CONFIG_FILE))?;
+                }
+            }
+        }
+    }
+    if grid.dir.join(MANIFEST_FILE).is_file() {
+        copy(grid.dir.join(MANIFEST_FILE), dest.join(MANIFEST_FILE))?;
+    }
+    Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid_runs::load_grid;
+
+    fn run(root: &Path, dataset: &str, name: &str, eval: &str) {
+        let dir = root.join(dataset).join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join(EVAL_FILE), eval).unwrap();
+        std::fs::write(dir.join(CONFIG_FILE), "[online]\nplanner = \"none\"\n").unwrap();
+        std::fs::write(dir.join("online_state.bin"), vec![0u8; 4096]).unwrap();
+    }
+
+    #[test]
+    fn the_record_holds_the_curves_and_configs_only_and_loads_as_the_same_grid() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (grid_dir, dest) = (tmp.path().join("grid"), tmp.path().join("record"));
+        run(&grid_dir, "kitchen-mixed", "supe-seed1", "env_step,skill_step,return\n0,1,0\n5000,1251,1.5\n");
+        run(&grid_dir, "kitchen-mixed", "supe-seed2", "env_step,skill_step,return\n0,1,0.5\n");
+        std::fs::create_dir_all(grid_dir.join("kitchen-mixed/pretrain-seed1")).unwrap();
+        let grid = load_grid(&grid_dir).unwrap();
+        let written = copy_grid_record(&grid, &dest).unwrap();
+        assert_eq!(written.len(), 4, "{written:?}");
+        assert!(!dest.join("kitchen-mixed/supe-seed1/online_state.bin").exists());
+        assert!(!dest.join("kitchen-mixed/pretrain-seed1").exists());
+        let again = load_grid(&dest).unwrap();
+        assert_eq!(again.datasets.len(), 1);
+        let (a, b) = (&grid.datasets[0].methods[0], &again.datasets[0].methods[0]);
+        assert_eq!(a.curves(), b.curves());
+        assert_eq!(a.planner_starts(), b.planner_starts());
+
+        let e = copy_grid_record(&grid, &grid_dir).unwrap_err().to_string();
+        assert!(e.contains("the grid's own folder"), "{e}");
+    }
+}
