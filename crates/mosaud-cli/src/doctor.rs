@@ -21,17 +21,24 @@ fn loaded_libtorch_dir() -> Option<PathBuf> {
 }
 
 /// Median GFLOP/s of a `[10, 256, 256]²` batched matmul in `kind` (the critic ensemble's
-/// hidden layer at batch 256), over 15 calls after 3 untimed ones: about 0.1 s in all.
+/// hidden layer at batch 256), over 15 calls after 3 untimed ones: a few milliseconds where
+/// the kind is native. Past 0.3 s it stops at the first timed call: without AMX a bf16 call
+/// is emulated and takes about 0.3 s, which 18 of would make the doctor slow.
 fn bmm_gflops(kind: tch::Kind) -> f64 {
     let a = tch::Tensor::randn([10, 256, 256], (tch::Kind::Float, tch::Device::Cpu)).to_kind(kind);
-    let mut times: Vec<f64> = (0..18)
-        .map(|_| {
-            let t = std::time::Instant::now();
-            let _ = a.bmm(&a);
-            t.elapsed().as_secs_f64()
-        })
-        .skip(3)
-        .collect();
+    let (start, budget) = (std::time::Instant::now(), std::time::Duration::from_millis(300));
+    let mut times = Vec::new();
+    for call in 0..18 {
+        let timed = call >= 3 || start.elapsed() > budget;
+        let t = std::time::Instant::now();
+        let _ = a.bmm(&a);
+        if timed {
+            times.push(t.elapsed().as_secs_f64());
+        }
+        if timed && start.elapsed() > budget {
+            break;
+        }
+    }
     times.sort_by(f64::total_cmp);
     2.0 * 10.0 * 256f64.powi(3) / times[times.len() / 2] / 1e9
 }
