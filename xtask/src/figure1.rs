@@ -84,15 +84,15 @@ pub fn run(args: &Figure1Args) -> Result<()> {
     if let Some(emit) = &args.emit {
         return emit_scripts(args, &root, &cwd, &emit[0], Path::new(&emit[1]));
     }
-    let out = cwd.join(&args.out);
+    let out_abs = cwd.join(&args.out);
     // Relative to the repository root when inside it (the commands run there): shorter commands.
-    let out = out.strip_prefix(&root).map(Path::to_path_buf).unwrap_or(out);
+    let out = out_abs.strip_prefix(&root).map(Path::to_path_buf).unwrap_or_else(|_| out_abs.clone());
     if args.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let jobs = args.jobs.unwrap_or((cores / args.threads.max(1)).max(1));
-    let spec = grid_spec(args, out)?;
+    let spec = grid_spec(args, out, &out_abs)?;
     let plan = expand(&spec)?;
     if args.dry_run {
         return print_plan(&plan, &root, jobs, cores);
@@ -136,8 +136,8 @@ pub fn run(args: &Figure1Args) -> Result<()> {
     Ok(())
 }
 
-/// The grid of the flags, written into `out`.
-fn grid_spec(args: &Figure1Args, out: PathBuf) -> Result<GridSpec> {
+/// The grid of the flags, written into `out` (the folder is `out_abs` from here).
+fn grid_spec(args: &Figure1Args, out: PathBuf, out_abs: &Path) -> Result<GridSpec> {
     let mut spec = GridSpec::new(out);
     spec.preset = args.preset;
     spec.datasets = GridSpec::parse_datasets(&args.datasets)?;
@@ -145,6 +145,13 @@ fn grid_spec(args: &Figure1Args, out: PathBuf) -> Result<GridSpec> {
     spec.seeds = (1..=args.seeds).collect();
     spec.share_pretraining = args.share_pretraining;
     spec.threads_per_job = args.threads;
+    // A kitchen-partial pretraining already under way (a grid planned before the sharing)
+    // stays the one its runs use: they were trained with its skills.
+    let partial = out_abs.join(mosaud_grid::Dataset::Partial.name());
+    let own_started = std::fs::read_dir(&partial)
+        .map(|entries| entries.flatten().any(|e| e.file_name().to_string_lossy().starts_with("pretrain-seed")))
+        .unwrap_or(false);
+    spec.partial_uses_mixed_pretraining = !own_started;
     Ok(spec)
 }
 
@@ -162,7 +169,7 @@ fn emit_scripts(args: &Figure1Args, root: &Path, cwd: &Path, emitter: &str, dir:
     if args.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
-    let mut spec = grid_spec(args, cwd.join(&args.out))?;
+    let mut spec = grid_spec(args, cwd.join(&args.out), &cwd.join(&args.out))?;
     spec.config_dir = root.join("configs");
     let plan = expand(&spec)?;
     let mosaud = match &args.mosaud {
@@ -234,12 +241,17 @@ fn print_plan(plan: &Plan, root: &Path, jobs: usize, cores: usize) -> Result<()>
     }
     let names = |v: Vec<String>| v.join(", ");
     println!(
-        "grid: preset {}, datasets {}, methods {}, seeds {}, pretraining {}",
+        "grid: preset {}, datasets {}, methods {}, seeds {}, pretraining {}{}",
         spec.preset,
         names(spec.datasets.iter().map(|d| d.name().to_string()).collect()),
         names(spec.methods.iter().map(|m| m.name.clone()).collect()),
         names(spec.seeds.iter().map(u64::to_string).collect()),
-        if spec.share_pretraining { "shared by the seeds" } else { "one per seed" }
+        if spec.share_pretraining { "shared by the seeds" } else { "one per seed" },
+        if spec.pretraining_dataset(mosaud_grid::Dataset::Partial) == mosaud_grid::Dataset::Mixed {
+            "; kitchen-partial uses kitchen-mixed's (the same episodes)"
+        } else {
+            ""
+        }
     );
     println!(
         "run in {} with OMP_NUM_THREADS={t} RAYON_NUM_THREADS={t}; {jobs} job(s) at a time on {cores} cores",

@@ -125,6 +125,20 @@ pub fn prepare_skills(cfg: &MosaudConfig, source: &str, signals: Option<&StopSig
     let dataset = mosaud_data::read_dataset(&cfg.pretrain.dataset)
         .with_context(|| format!("reading `pretrain.dataset` = {}", cfg.pretrain.dataset.display()))?
         .dataset;
+    let matched = mosaud_skills::data_match::check_training_data(&skill_meta, &skills_dir, &dataset).with_context(|| {
+        format!(
+            "`pretrain.dataset` = {} does not fit the skills in `pretrain.out_dir`; set `pretrain.out_dir` to a fresh folder to pretrain on it, or `pretrain.dataset` to the data the skills were trained on",
+            cfg.pretrain.dataset.display()
+        )
+    })?;
+    if matched == mosaud_skills::data_match::DataMatch::SameInputs {
+        eprintln!(
+            "the skills in {} were trained on `{}`, which has the same observations, actions and episodes as {} (other rewards or goals): using them",
+            skills_dir.display(),
+            skill_meta.dataset_name,
+            cfg.pretrain.dataset.display()
+        );
+    }
     let provenance = Provenance {
         skills_weights_sha256: skill_meta.weights_sha256.clone(),
         dataset_fingerprint: mosaud_skills::fingerprint::dataset_fingerprint(&dataset),

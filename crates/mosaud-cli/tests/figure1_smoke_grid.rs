@@ -1,5 +1,6 @@
 //! The Figure 1 grid end to end on the smoke preset: all three datasets, SUPE and MoSAUD,
-//! two seeds (one pretraining per dataset, shared by the seeds), run by `mosaud-grid`'s local
+//! two seeds (one pretraining per dataset, shared by the seeds; kitchen-partial's is
+//! kitchen-mixed's), run by `mosaud-grid`'s local
 //! scheduler with this build's `mosaud`, then `mosaud figure`. The table's numbers are checked
 //! against a computation straight from the runs' `eval.csv` files, written here without the
 //! plotting crate.
@@ -71,6 +72,10 @@ fn the_smoke_grid_gives_the_figure_and_a_table_that_matches_the_csvs() {
         "{summary:?}; logs in {}",
         out.join("logs").display()
     );
+    // kitchen-partial trained on kitchen-mixed's skills, which the check let through.
+    assert!(plan.step("pretrain-kitchen-partial-seed1").is_none());
+    let log = std::fs::read_to_string(out.join("logs/online-kitchen-partial-supe-seed1.log")).unwrap();
+    assert!(log.contains("the same observations, actions and episodes"), "{log}");
 
     let fig = Command::new(env!("CARGO_BIN_EXE_mosaud"))
         .args(["figure", "--runs", out.to_str().unwrap()])

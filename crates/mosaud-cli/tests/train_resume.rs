@@ -182,6 +182,22 @@ fn a_killed_and_resumed_smoke_run_equals_an_uninterrupted_one() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("sac.tau") && err.contains("b/checkpoint"), "{err}");
     assert_eq!(final_state(&a), final_state(&b));
+
+    // Skills pretrained on other states are refused for this data, naming both and the keys.
+    let other = root.join("mixed.hdf5");
+    let generated = mosaud()
+        .args(["data", "generate", "--dataset", "kitchen-mixed", "--episodes", "2", "--seed", "5", "--out"])
+        .arg(&other)
+        .output()
+        .unwrap();
+    assert!(generated.status.success(), "{}", String::from_utf8_lossy(&generated.stderr));
+    let set = format!("pretrain.dataset={}", other.display());
+    let out = mosaud().args(train_args(root, "c", &["--set", &set])).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    for part in ["mixed.hdf5", "`pretrain.out_dir`", "were trained on", "other observations, actions"] {
+        assert!(!out.status.success() && err.contains(part), "{part:?} not in {err}");
+    }
+    assert!(!root.join("c/checkpoint").exists());
 }
 
 #[test]

@@ -203,6 +203,13 @@ pub struct GridSpec {
     pub threads_per_job: usize,
     /// Folder of the run configs `<name>.toml` (`configs`), as the commands see it.
     pub config_dir: PathBuf,
+    /// When the grid has both kitchen-partial and kitchen-mixed, kitchen-partial's runs use
+    /// kitchen-mixed's pretraining (skills, labels, dynamics) and it has none of its own:
+    /// the two datasets hold the same episodes (observations, actions) with other tasks
+    /// rewarded, so pretraining on either gives the same model (`mosaud train` checks this
+    /// through the skills' training-inputs fingerprint). Absent in older manifests: off.
+    #[serde(default)]
+    pub partial_uses_mixed_pretraining: bool,
 }
 
 impl GridSpec {
@@ -218,6 +225,18 @@ impl GridSpec {
             share_pretraining: false,
             threads_per_job: 1,
             config_dir: PathBuf::from("configs"),
+            partial_uses_mixed_pretraining: true,
+        }
+    }
+
+    /// The dataset whose pretraining `dataset`'s runs use: kitchen-mixed's for
+    /// kitchen-partial when [`GridSpec::partial_uses_mixed_pretraining`] applies, else its own.
+    pub fn pretraining_dataset(&self, dataset: Dataset) -> Dataset {
+        let both = self.datasets.contains(&Dataset::Partial) && self.datasets.contains(&Dataset::Mixed);
+        if dataset == Dataset::Partial && both && self.partial_uses_mixed_pretraining {
+            Dataset::Mixed
+        } else {
+            dataset
         }
     }
 

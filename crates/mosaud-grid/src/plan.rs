@@ -6,7 +6,8 @@
 //! chunk, cached beside the skill checkpoint: computed once here, so that the runs sharing the
 //! checkpoint never write the cache at the same time) and, when some method plans, a
 //! `dynamics` step (the offline skill dynamics model); per dataset, method and seed an
-//! `online` step. A plan is plain data, so that a local scheduler and a cluster script
+//! `online` step. kitchen-partial has no pretraining of its own when kitchen-mixed is in the
+//! grid ([`GridSpec::partial_uses_mixed_pretraining`]). A plan is plain data, so that a local scheduler and a cluster script
 //! generator can run the same steps.
 
 use crate::grid::{Dataset, GridSpec, Method};
@@ -143,6 +144,27 @@ pub fn data_file(spec: &GridSpec, dataset: Dataset) -> PathBuf {
     spec.out.join("data").join(format!("{}.hdf5", dataset.name()))
 }
 
+/// One pretraining that online runs use: its seed, the steps they wait for, the keys they
+/// are given.
+struct Pretraining {
+    seed: u64,
+    dir: PathBuf,
+    labels_id: String,
+    dynamics_id: Option<String>,
+}
+
+/// The keys every command reading a pretraining is given, so that each resolves the config
+/// its checkpoints were written with; `data` is the command's own dataset.
+fn pretraining_keys(data: &Path, p: &Pretraining, threads: &str) -> Vec<String> {
+    vec![
+        format!("pretrain.dataset={}", data.display()),
+        format!("pretrain.out_dir={}", p.dir.display()),
+        format!("pretrain.seed={}", p.seed),
+        format!("pretrain.threads={threads}"),
+        format!("dynamics.pretrain.seed={}", p.seed),
+    ]
+}
+
 /// Expands `spec` into its steps.
 pub fn expand(spec: &GridSpec) -> Result<Plan, PlanError> {
     check(spec)?;
@@ -155,7 +177,12 @@ pub fn expand(spec: &GridSpec) -> Result<Plan, PlanError> {
         steps.push(step);
         id
     };
-    for &d in &spec.datasets {
+    // A dataset that uses another's pretraining comes after it (stable: otherwise in order),
+    // so that every step follows the steps it waits for.
+    let mut order = spec.datasets.clone();
+    order.sort_by_key(|&d| spec.pretraining_dataset(d) != d);
+    let mut pretrainings_of: Vec<(Dataset, Vec<Pretraining>)> = Vec::new();
+    for &d in &order {
         let config = spec.config_dir.join(format!("{}.toml", d.name()));
         let data = data_file(spec, d);
         let mut s = new_step(spec, StepKind::Data, d, None, None, DoneWhen::FileExists { path: data.clone() });
@@ -165,62 +192,53 @@ pub fn expand(spec: &GridSpec) -> Result<Plan, PlanError> {
             s.argv.extend(["--episodes".to_string(), n.to_string()]);
         }
         let data_id = push(s);
-        let mut pretrainings = Vec::new();
-        for ps in spec.pretrain_seeds() {
-            let dir = pretrain_dir(spec, d, ps);
-            let skills = dir.join("checkpoint");
-            let overlay = spec.out.join("configs").join(format!("{}-pretrain-seed{ps}.toml", d.name()));
-            let done = DoneWhen::SkillSteps { dir: skills.clone(), steps: p.pretrain_steps() };
-            let mut s = new_step(spec, StepKind::Pretrain, d, None, Some(ps), done);
-            s.argv = vec!["pretrain".into(), "--config".into(), path_arg(&overlay)];
-            s.argv.extend(["--preset".into(), p.pretrain_name().into(), "--dataset".into(), path_arg(&data)]);
-            s.argv.extend(["--out-dir".into(), path_arg(&dir)]);
-            s.deps = vec![data_id.clone()];
-            s.inputs = vec![InputFile {
-                contents: overlay_config(&overlay, &config, ps, spec.threads_per_job),
-                path: overlay.clone(),
-            }];
-            s.config = Some(overlay);
-            let pre_id = push(s);
+        let owner = spec.pretraining_dataset(d);
+        if owner == d {
+            let mut pretrainings = Vec::new();
+            for ps in spec.pretrain_seeds() {
+                let dir = pretrain_dir(spec, d, ps);
+                let skills = dir.join("checkpoint");
+                let overlay = spec.out.join("configs").join(format!("{}-pretrain-seed{ps}.toml", d.name()));
+                let done = DoneWhen::SkillSteps { dir: skills.clone(), steps: p.pretrain_steps() };
+                let mut s = new_step(spec, StepKind::Pretrain, d, None, Some(ps), done);
+                s.argv = vec!["pretrain".into(), "--config".into(), path_arg(&overlay)];
+                s.argv.extend(["--preset".into(), p.pretrain_name().into(), "--dataset".into(), path_arg(&data)]);
+                s.argv.extend(["--out-dir".into(), path_arg(&dir)]);
+                s.deps = vec![data_id.clone()];
+                s.inputs = vec![InputFile {
+                    contents: overlay_config(&overlay, &config, ps, spec.threads_per_job),
+                    path: overlay.clone(),
+                }];
+                s.config = Some(overlay);
+                let pre_id = push(s);
 
-            let mut s = new_step(
-                spec,
-                StepKind::Labels,
-                d,
-                None,
-                Some(ps),
-                DoneWhen::Labels { checkpoint_dir: skills.clone() },
-            );
-            s.argv = vec!["skills".into(), "label".into(), "--checkpoint".into(), path_arg(&skills)];
-            s.argv.extend(["--dataset".into(), path_arg(&data)]);
-            s.deps = vec![pre_id];
-            let labels_id = push(s);
-            // The keys every command reading this pretraining is given, so that each resolves
-            // the config its checkpoints were written with.
-            let shared = vec![
-                format!("pretrain.dataset={}", data.display()),
-                format!("pretrain.out_dir={}", dir.display()),
-                format!("pretrain.seed={ps}"),
-                format!("pretrain.threads={t}"),
-                format!("dynamics.pretrain.seed={ps}"),
-            ];
-            let dynamics_id = any_planning.then(|| {
-                let done = DoneWhen::Dynamics { dir: dir.join("dynamics"), skills_dir: skills.clone() };
-                let mut s = new_step(spec, StepKind::Dynamics, d, None, Some(ps), done);
-                s.argv = vec!["dynamics".into(), "pretrain".into(), "--config".into(), path_arg(&config)];
-                s.argv.extend(["--preset".into(), p.name().into()]);
-                push_sets(&mut s.argv, shared.iter().cloned().chain([format!("online.threads={t}")]));
-                s.deps = vec![labels_id.clone()];
-                s.config = Some(config.clone());
-                push(s)
-            });
-            pretrainings.push((ps, labels_id, dynamics_id, shared));
+                let done = DoneWhen::Labels { checkpoint_dir: skills.clone() };
+                let mut s = new_step(spec, StepKind::Labels, d, None, Some(ps), done);
+                s.argv = vec!["skills".into(), "label".into(), "--checkpoint".into(), path_arg(&skills)];
+                s.argv.extend(["--dataset".into(), path_arg(&data)]);
+                s.deps = vec![pre_id];
+                let labels_id = push(s);
+                let mut pre = Pretraining { seed: ps, dir: dir.clone(), labels_id, dynamics_id: None };
+                pre.dynamics_id = any_planning.then(|| {
+                    let done = DoneWhen::Dynamics { dir: dir.join("dynamics"), skills_dir: skills.clone() };
+                    let mut s = new_step(spec, StepKind::Dynamics, d, None, Some(ps), done);
+                    s.argv = vec!["dynamics".into(), "pretrain".into(), "--config".into(), path_arg(&config)];
+                    s.argv.extend(["--preset".into(), p.name().into()]);
+                    let keys = pretraining_keys(&data, &pre, &t).into_iter().chain([format!("online.threads={t}")]);
+                    push_sets(&mut s.argv, keys);
+                    s.deps = vec![pre.labels_id.clone()];
+                    s.config = Some(config.clone());
+                    push(s)
+                });
+                pretrainings.push(pre);
+            }
+            pretrainings_of.push((d, pretrainings));
         }
+        let pretrainings = &pretrainings_of.iter().find(|(o, _)| *o == owner).expect("owners come first").1;
         for m in &spec.methods {
             for &seed in &spec.seeds {
                 let ps = spec.pretrain_seed(seed);
-                let (_, labels_id, dynamics_id, shared) =
-                    pretrainings.iter().find(|x| x.0 == ps).expect("planned above");
+                let pre = pretrainings.iter().find(|x| x.seed == ps).expect("planned above");
                 let run = run_dir(spec, d, &m.name, seed);
                 let done = DoneWhen::OnlineRun { run_dir: run.clone(), max_env_steps: p.max_env_steps() };
                 let mut s = new_step(spec, StepKind::Online, d, Some(&m.name), Some(seed), done);
@@ -232,10 +250,17 @@ pub fn expand(spec: &GridSpec) -> Result<Plan, PlanError> {
                     format!("online.threads={t}"),
                     format!("online.eval_threads={t}"),
                 ];
-                push_sets(&mut s.argv, shared.iter().cloned().chain(own).chain(m.sets.iter().cloned()));
-                s.deps = vec![labels_id.clone()];
+                push_sets(
+                    &mut s.argv,
+                    pretraining_keys(&data, pre, &t).into_iter().chain(own).chain(m.sets.iter().cloned()),
+                );
+                s.deps = vec![pre.labels_id.clone()];
+                if owner != d {
+                    // Its own data (the other pretraining's steps wait for the other's).
+                    s.deps.push(data_id.clone());
+                }
                 if m.plans() {
-                    s.deps.push(dynamics_id.clone().expect("planned when a method plans"));
+                    s.deps.push(pre.dynamics_id.clone().expect("planned when a method plans"));
                 }
                 s.config = Some(config.clone());
                 push(s);

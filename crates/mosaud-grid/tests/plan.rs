@@ -18,18 +18,44 @@ fn grid(methods: &str, share: bool) -> GridSpec {
 
 #[test]
 fn a_three_by_two_by_three_grid_has_one_pretraining_per_dataset_and_seed_or_per_dataset() {
+    // kitchen-partial uses kitchen-mixed's pretraining: two pretrained datasets of three.
     let c = counts(&grid("supe,mosaud", false));
-    let want = [("data", 3), ("pretrain", 9), ("labels", 9), ("dynamics", 9), ("online", 18)];
+    let want = [("data", 3), ("pretrain", 6), ("labels", 6), ("dynamics", 6), ("online", 18)];
     assert_eq!(c, want.into_iter().collect());
     let c = counts(&grid("supe,mosaud", true));
-    let want = [("data", 3), ("pretrain", 3), ("labels", 3), ("dynamics", 3), ("online", 18)];
+    let want = [("data", 3), ("pretrain", 2), ("labels", 2), ("dynamics", 2), ("online", 18)];
     assert_eq!(c, want.into_iter().collect());
+    let mut own = grid("supe,mosaud", false);
+    own.partial_uses_mixed_pretraining = false;
+    let want = [("data", 3), ("pretrain", 9), ("labels", 9), ("dynamics", 9), ("online", 18)];
+    assert_eq!(counts(&own), want.into_iter().collect());
+}
+
+#[test]
+fn kitchen_partial_runs_on_kitchen_mixed_pretraining_with_its_own_data() {
+    let plan = expand(&grid("supe,mosaud", true)).unwrap();
+    let s = plan.step("online-kitchen-partial-mosaud-seed2").unwrap();
+    assert_eq!(s.deps, ["labels-kitchen-mixed-seed1", "data-kitchen-partial", "dynamics-kitchen-mixed-seed1"]);
+    let argv = s.argv.join(" ");
+    for set in [
+        "--config configs/kitchen-partial.toml",
+        "pretrain.dataset=results/figure1/data/kitchen-partial.hdf5",
+        "pretrain.out_dir=results/figure1/kitchen-mixed/pretrain-seed1",
+        "online.out_dir=results/figure1/kitchen-partial/mosaud-seed2",
+    ] {
+        assert!(argv.contains(set), "{set} not in {argv}");
+    }
+    assert!(plan.step("pretrain-kitchen-partial-seed1").is_none());
+    // Only with both datasets in the grid.
+    let mut alone = grid("supe", true);
+    alone.datasets = vec![Dataset::Partial];
+    assert!(expand(&alone).unwrap().step("pretrain-kitchen-partial-seed1").is_some());
 }
 
 #[test]
 fn dynamics_steps_only_when_a_method_plans() {
     assert_eq!(counts(&grid("supe", false))["dynamics"], 0);
-    assert_eq!(counts(&grid("supe,mosaud-mppi", false))["dynamics"], 9);
+    assert_eq!(counts(&grid("supe,mosaud-mppi", false))["dynamics"], 6);
     let plan = expand(&grid("supe,mosaud", false)).unwrap();
     let supe = plan.step("online-kitchen-mixed-supe-seed2").unwrap();
     assert_eq!(supe.deps, ["labels-kitchen-mixed-seed2"]);
@@ -47,8 +73,8 @@ fn every_dependency_is_an_earlier_step_and_ids_are_unique() {
         }
         assert!(seen.insert(s.id.as_str()), "{} twice", s.id);
     }
-    let shared = plan.step("online-kitchen-partial-mosaud-tdmpc-seed3").unwrap();
-    assert_eq!(shared.deps, ["labels-kitchen-partial-seed1", "dynamics-kitchen-partial-seed1"]);
+    let shared = plan.step("online-kitchen-complete-mosaud-tdmpc-seed3").unwrap();
+    assert_eq!(shared.deps, ["labels-kitchen-complete-seed1", "dynamics-kitchen-complete-seed1"]);
 }
 
 #[test]

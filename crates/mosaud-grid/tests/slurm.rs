@@ -89,7 +89,7 @@ fn one_array_per_stage_sized_by_the_plan_with_its_resources_and_every_script_par
     let names: Vec<_> = g.emitted.stages.iter().map(|s| s.stage.name()).collect();
     assert_eq!(names, ["data", "pretrain", "labels", "dynamics", "online", "collect"]);
     let counts: Vec<_> = StepKind::ALL.iter().map(|&k| g.plan.count(k)).collect();
-    assert_eq!(counts, [3, 6, 6, 6, 12]);
+    assert_eq!(counts, [3, 4, 4, 4, 12], "kitchen-partial on kitchen-mixed's pretraining");
     let out = g.out();
     for (n, st) in g.emitted.stages.iter().enumerate() {
         let script = std::fs::read_to_string(&st.script).unwrap();
@@ -127,7 +127,7 @@ fn one_array_per_stage_sized_by_the_plan_with_its_resources_and_every_script_par
     let overlay = out.join("configs/kitchen-mixed-pretrain-seed2.toml");
     assert!(std::fs::read_to_string(overlay).unwrap().contains("seed = 2"));
     let (m, _) = refresh_manifest(&out, g.dir.path()).unwrap().unwrap();
-    assert_eq!(m.steps.len(), 33);
+    assert_eq!(m.steps.len(), 27);
     assert!(m.steps.iter().all(|r| r.state == State::NotStarted));
 }
 

@@ -53,6 +53,12 @@ pub struct CheckpointMeta {
     /// [`crate::fingerprint::dataset_fingerprint`] of the training data.
     pub dataset_fingerprint: String,
     pub dataset_name: String,
+    /// [`crate::fingerprint::training_inputs_fingerprint`] of the training data: what the
+    /// model saw of it, so that data differing only in rewards or goal columns (kitchen-partial
+    /// and kitchen-mixed) can use it ([`crate::data_match`]). Absent in checkpoints written
+    /// before it existed, which then serve their own dataset only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inputs_fingerprint: Option<String>,
 }
 
 /// Errors of checkpoint reading; all name the folder or file.

@@ -14,6 +14,8 @@
 //! - [`trainer`], [`checkpoint`]: pretraining with validation, CSV output and exact resume
 //!   (the keys that may change on resume: [`mosaud_core::config::ResumeRules`] on each config),
 //!   or an in-memory training state for benchmarks.
+//! - [`data_match`]: whether a skill checkpoint may serve a dataset (its own, or one with the
+//!   same training inputs: kitchen-partial and kitchen-mixed).
 //! - [`labels`]: posterior-mean skill labels of every chunk for the online phase, cached.
 //! - [`cost`]: analytic FLOPs of a training step, for benchmark reports.
 //! - [`bench`]: the pretraining and labelling benchmark (`mosaud skills bench`).
@@ -27,6 +29,7 @@ pub mod checkpoint;
 pub mod chunks;
 pub mod config;
 pub mod cost;
+pub mod data_match;
 pub mod device;
 pub mod encoder;
 pub mod fingerprint;

@@ -22,7 +22,7 @@ use crate::checkpoint::SkillCheckpointError;
 use crate::chunks::{ChunkData, chunk_starts, segments};
 use crate::config::{InvalidField, PretrainConfig, SkillsConfig};
 use crate::device::parse_device;
-use crate::fingerprint::dataset_fingerprint;
+use crate::fingerprint::{dataset_fingerprint, training_inputs_fingerprint};
 use crate::sampler::ChunkSampler;
 use crate::vae::SkillVae;
 use mosaud_core::CheckpointError;
@@ -102,6 +102,7 @@ pub struct Pretrainer {
     sampler: ChunkSampler,
     step: u64,
     dataset_fp: String,
+    inputs_fp: String,
     dataset_name: String,
     window: [f64; 3],
     window_n: u64,
@@ -173,6 +174,7 @@ impl Pretrainer {
         }
         let data = ChunkData::new(ds, skills.obs_dim, skills.horizon, device);
         let dataset_fp = dataset_fingerprint(ds);
+        let inputs_fp = training_inputs_fingerprint(ds, skills.obs_dim);
 
         seed_torch(derive_seed(cfg.seed, "skills/init"));
         let vae = SkillVae::new(skills, device);
@@ -196,6 +198,7 @@ impl Pretrainer {
             sampler: ChunkSampler::new(0),
             step: 0,
             dataset_fp,
+            inputs_fp,
             dataset_name: ds.name.clone(),
             window: [0.0; 3],
             window_n: 0,

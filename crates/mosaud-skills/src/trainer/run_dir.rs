@@ -156,6 +156,7 @@ impl Pretrainer {
             skills: self.skills.clone(),
             pretrain: self.cfg.clone(),
             dataset_fingerprint: self.dataset_fp.clone(),
+            inputs_fingerprint: Some(self.inputs_fp.clone()),
             dataset_name: self.dataset_name.clone(),
         };
         let mut components: Vec<(&str, &dyn Checkpointable)> = vec![("model.", &self.vae), ("adam.", &self.opt)];

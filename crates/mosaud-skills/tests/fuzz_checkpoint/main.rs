@@ -93,6 +93,7 @@ fn seed(with_ema: bool) -> Seed {
         pretrain,
         dataset_fingerprint: "f".repeat(64),
         dataset_name: "kitchen-fuzz".into(),
+        inputs_fingerprint: Some("e".repeat(64)),
     };
     let mut parts: Vec<(&str, &dyn Checkpointable)> = vec![("model.", &vae)];
     if with_ema {
