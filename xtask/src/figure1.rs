@@ -3,14 +3,17 @@
 //! (`--emit slurm DIR`). The grid, its status, the scheduler and the emitter are
 //! `mosaud-grid`'s; this file parses the flags, finds or builds `mosaud` and prints.
 
+mod dry_run;
+
 use crate::paths;
 use anyhow::{Context, Result, bail};
+use dry_run::print_plan;
 use mosaud_grid::local::check_thread_budget;
-use mosaud_grid::manifest::{MANIFEST_FILE, Manifest, State};
+use mosaud_grid::manifest::MANIFEST_FILE;
 use mosaud_grid::shell::quote;
 use mosaud_grid::slurm::Stage;
-use mosaud_grid::states::{STATES_DIR, has_states, read_state, refresh_manifest, state_path};
-use mosaud_grid::{GridSpec, LocalOptions, Plan, Preset, SlurmOptions, StepKind, expand, run_local, status};
+use mosaud_grid::states::STATES_DIR;
+use mosaud_grid::{GridSpec, LocalOptions, Preset, SlurmOptions, expand, run_local};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -52,7 +55,9 @@ pub struct Figure1Args {
     #[arg(long, default_value_t = 1)]
     threads: usize,
     /// One pretraining (skills, labels, dynamics) per dataset, with seed 1, shared by the
-    /// runs of every seed; default: one per dataset and seed.
+    /// runs of every seed; default: one per dataset and seed. Either way kitchen-partial's
+    /// runs use kitchen-mixed's pretraining when both are in the grid (the same episodes,
+    /// other tasks rewarded), unless the folder already holds one of kitchen-partial's own.
     #[arg(long)]
     share_pretraining: bool,
     /// Output folder (relative paths: from the current directory).
@@ -147,12 +152,15 @@ fn grid_spec(args: &Figure1Args, out: PathBuf, out_abs: &Path) -> Result<GridSpe
     spec.threads_per_job = args.threads;
     // A kitchen-partial pretraining already under way (a grid planned before the sharing)
     // stays the one its runs use: they were trained with its skills.
-    let partial = out_abs.join(mosaud_grid::Dataset::Partial.name());
-    let own_started = std::fs::read_dir(&partial)
-        .map(|entries| entries.flatten().any(|e| e.file_name().to_string_lossy().starts_with("pretrain-seed")))
-        .unwrap_or(false);
-    spec.partial_uses_mixed_pretraining = !own_started;
+    spec.partial_uses_mixed_pretraining = !partial_has_own_pretraining(out_abs);
     Ok(spec)
+}
+
+/// Whether the grid folder `out` holds a `kitchen-partial/pretrain-seed*` folder.
+fn partial_has_own_pretraining(out: &Path) -> bool {
+    std::fs::read_dir(out.join(mosaud_grid::Dataset::Partial.name()))
+        .map(|entries| entries.flatten().any(|e| e.file_name().to_string_lossy().starts_with("pretrain-seed")))
+        .unwrap_or(false)
 }
 
 /// `--emit slurm DIR`: the scripts, with absolute paths (a cluster runs them from elsewhere).
@@ -215,93 +223,19 @@ fn build_mosaud(root: &Path) -> Result<PathBuf> {
     Ok(root.join("target/release/mosaud"))
 }
 
-/// The plan, stage by stage: each step's status from its files, its state in the last
-/// manifest, its dependencies and its command.
-fn print_plan(plan: &Plan, root: &Path, jobs: usize, cores: usize) -> Result<()> {
-    let spec = &plan.spec;
-    let out = root.join(&spec.out);
-    let manifest_path = out.join(MANIFEST_FILE);
-    let last = if has_states(&out) {
-        let refreshed = refresh_manifest(&out, root)?;
-        if let Some((_, n)) = &refreshed {
-            println!(
-                "merged the Slurm state files of {} into {} ({n} record(s) changed)",
-                out.join(STATES_DIR).display(),
-                manifest_path.display()
-            );
-        }
-        refreshed.map(|(m, _)| m)
-    } else {
-        Manifest::read(&manifest_path)?
-    };
-    if let Some(m) = &last
-        && let Err(e) = m.check_preset(&manifest_path, spec.preset)
-    {
-        println!("warning: {e}");
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_kitchen_partial_pretraining_folder_keeps_kitchen_partial_on_its_own() {
+        let out = std::env::temp_dir().join(format!("mosaud-xtask-figure1-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        std::fs::create_dir_all(out.join("kitchen-partial/supe-seed1")).unwrap();
+        assert!(!partial_has_own_pretraining(&out), "a run folder is not a pretraining");
+        std::fs::create_dir_all(out.join("kitchen-partial/pretrain-seed2")).unwrap();
+        assert!(partial_has_own_pretraining(&out));
+        assert!(!partial_has_own_pretraining(&out.join("missing")));
+        std::fs::remove_dir_all(&out).unwrap();
     }
-    let names = |v: Vec<String>| v.join(", ");
-    println!(
-        "grid: preset {}, datasets {}, methods {}, seeds {}, pretraining {}{}",
-        spec.preset,
-        names(spec.datasets.iter().map(|d| d.name().to_string()).collect()),
-        names(spec.methods.iter().map(|m| m.name.clone()).collect()),
-        names(spec.seeds.iter().map(u64::to_string).collect()),
-        if spec.share_pretraining { "shared by the seeds" } else { "one per seed" },
-        if spec.pretraining_dataset(mosaud_grid::Dataset::Partial) == mosaud_grid::Dataset::Mixed {
-            "; kitchen-partial uses kitchen-mixed's (the same episodes)"
-        } else {
-            ""
-        }
-    );
-    println!(
-        "run in {} with OMP_NUM_THREADS={t} RAYON_NUM_THREADS={t}; {jobs} job(s) at a time on {cores} cores",
-        root.display(),
-        t = spec.threads_per_job
-    );
-    if let Err(e) = check_thread_budget(jobs, spec.threads_per_job, cores) {
-        println!("warning: {e}");
-    }
-    let mut tally = [0usize; 3];
-    for kind in StepKind::ALL {
-        let steps: Vec<_> = plan.steps.iter().filter(|s| s.kind == kind).collect();
-        if steps.is_empty() {
-            continue;
-        }
-        println!("\n## {} ({} steps)", kind.name(), steps.len());
-        for s in steps {
-            let st = match status(&s.done_when, root) {
-                Ok(st) => {
-                    tally[match st {
-                        mosaud_grid::Status::Done => 0,
-                        mosaud_grid::Status::Partial { .. } => 1,
-                        mosaud_grid::Status::NotStarted => 2,
-                    }] += 1;
-                    st.to_string()
-                }
-                Err(e) => format!("unreadable: {e}"),
-            };
-            let was = match last.as_ref().and_then(|m| m.record(&s.id)).map(|r| &r.state) {
-                Some(State::Failed { exit_code, detail }) => {
-                    format!(", failed last time ({detail}, exit {exit_code:?})")
-                }
-                Some(State::Blocked { by }) => format!(", blocked last time by {by}"),
-                Some(State::Interrupted { .. }) => ", interrupted last time".into(),
-                Some(State::Running) => ", running according to the manifest".into(),
-                _ => String::new(),
-            };
-            let deps = if s.deps.is_empty() { String::new() } else { format!(", after {}", s.deps.join(" ")) };
-            println!("[{st}{was}] {}{deps}", s.id);
-            println!("    mosaud {}", s.argv.iter().map(|a| quote(a)).collect::<Vec<_>>().join(" "));
-        }
-    }
-    println!("\n{} steps: {} done, {} partial, {} not started", plan.steps.len(), tally[0], tally[1], tally[2]);
-    if let Some(c) = read_state(&state_path(&out, "collect"))? {
-        let state = match &c.state {
-            State::Failed { detail, .. } => format!("failed ({detail})"),
-            State::Interrupted { exit_code } => format!("interrupted (exit {exit_code})"),
-            s => serde_json::to_value(s).ok().and_then(|v| v["state"].as_str().map(String::from)).unwrap_or_default(),
-        };
-        println!("collect (Slurm, mosaud figure): {state}");
-    }
-    Ok(())
 }

@@ -10,8 +10,11 @@
 //! grid ([`GridSpec::partial_uses_mixed_pretraining`]). A plan is plain data, so that a local scheduler and a cluster script
 //! generator can run the same steps.
 
+mod check;
+
 use crate::grid::{Dataset, GridSpec, Method};
 use crate::overlay::overlay_config;
+use check::check;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -299,31 +302,6 @@ fn new_step(
         threads: spec.threads_per_job,
         done_when,
     }
-}
-
-fn check(spec: &GridSpec) -> Result<(), PlanError> {
-    if spec.datasets.is_empty() {
-        return Err(PlanError::Empty("--datasets"));
-    }
-    if spec.methods.is_empty() {
-        return Err(PlanError::Empty("--methods"));
-    }
-    if spec.seeds.is_empty() {
-        return Err(PlanError::Empty("--seeds"));
-    }
-    if spec.threads_per_job == 0 {
-        return Err(PlanError::NoThreads);
-    }
-    let dup = |flag, names: Vec<String>| {
-        let mut seen = std::collections::BTreeSet::new();
-        names
-            .into_iter()
-            .find(|n| !seen.insert(n.clone()))
-            .map_or(Ok(()), |value| Err(PlanError::Duplicate { flag, value }))
-    };
-    dup("--datasets", spec.datasets.iter().map(|d| d.name().to_string()).collect())?;
-    dup("--methods", spec.methods.iter().map(|m| m.name.clone()).collect())?;
-    dup("--seeds", spec.seeds.iter().map(u64::to_string).collect())
 }
 
 fn args(a: &[&str]) -> Vec<String> {
