@@ -126,6 +126,9 @@ fn the_smoke_grid_gives_the_figure_and_a_table_that_matches_the_csvs() {
                 format!("{:.0} ({}/2)", reached.iter().sum::<u64>() as f64 / reached.len() as f64, reached.len())
             };
             assert_eq!(row[6], expect, "env steps to 1 task: {row:?}");
+            // The pretraining the runs used: one per dataset for both seeds, mixed's for partial.
+            let pretrained = if dataset == Dataset::Partial { Dataset::Mixed } else { dataset };
+            assert_eq!(row[10], format!("{}/pretrain-seed1 (shared)", pretrained.name()), "{row:?}");
         }
     }
 }

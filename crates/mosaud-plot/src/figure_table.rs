@@ -1,7 +1,8 @@
 //! The markdown table beside the figure: per dataset and method the seeds found, the return
 //! and the area under the curve at the dataset's common env step (mean over seeds with its
-//! 95% percentile-bootstrap interval), the env steps to reach 1, 2 and 3 tasks, and the last
-//! env step reached; then the missing and the unfinished runs.
+//! 95% percentile-bootstrap interval), the env steps to reach 1, 2 and 3 tasks, the last
+//! env step reached and the skill pretraining the runs used (shared by the seeds or one per
+//! seed); then the missing and the unfinished runs.
 //!
 //! A grid still running has curves of different lengths; comparing each run at its own last
 //! evaluation would compare a run at 40k steps with one at 60k. So the return and the area
@@ -33,6 +34,26 @@ pub struct TableRow {
     pub reach: [(Option<f64>, usize); 3],
     /// The smallest and the largest last env step over the seeds.
     pub last_env_step: (u64, u64),
+    /// The skill pretraining folders the seeds used, distinct, in seed order.
+    pub pretrainings: Vec<String>,
+}
+
+impl TableRow {
+    /// See [`pretraining_cell`].
+    pub fn pretraining_cell(&self) -> String {
+        pretraining_cell(&self.pretrainings, self.seeds)
+    }
+}
+
+/// `kitchen-mixed/pretrain-seed1` (one folder; `(shared)` when `seeds` runs used it),
+/// `one per seed`, or the folders; `–` when no run's config names one.
+pub fn pretraining_cell(pretrainings: &[String], seeds: usize) -> String {
+    match pretrainings.len() {
+        0 => "–".into(),
+        1 if seeds > 1 => format!("{} (shared)", pretrainings[0]),
+        n if n == seeds && n > 1 => "one per seed".into(),
+        _ => pretrainings.join(", "),
+    }
 }
 
 /// `run` up to `step`: its evaluations before it and its value at it (interpolated if it
@@ -56,6 +77,12 @@ pub fn row(dataset: &DatasetRuns, method: &MethodRuns, at: u64) -> TableRow {
     });
     let lasts = method.runs.iter().map(|r| r.last_env_step());
     let last_env_step = (lasts.clone().min().unwrap_or(0), lasts.max().unwrap_or(0));
+    let mut pretrainings: Vec<String> = Vec::new();
+    for p in method.runs.iter().filter_map(|r| r.pretraining.clone()) {
+        if !pretrainings.contains(&p) {
+            pretrainings.push(p);
+        }
+    }
     TableRow {
         dataset: dataset.dataset.clone(),
         method: method.method.clone(),
@@ -65,6 +92,7 @@ pub fn row(dataset: &DatasetRuns, method: &MethodRuns, at: u64) -> TableRow {
         auc: mean_interval(&aucs),
         reach,
         last_env_step,
+        pretrainings,
     }
 }
 
@@ -92,10 +120,12 @@ pub fn figure_table(grid: &GridRuns) -> String {
          its runs have reached), as mean over seeds [95% percentile-bootstrap interval of that mean, \
          {RESAMPLES} resamples]. AUC: the area under the eval curve up to that step divided by its span \
          (the mean return over the run, in tasks). Env steps to k tasks: the first evaluation with a \
-         return of k or more on each run's whole curve, mean over the seeds that reached it (k/n reached).\n\n\
+         return of k or more on each run's whole curve, mean over the seeds that reached it (k/n reached). \
+         Skill pretraining: the `pretrain.out_dir` the runs used (one for all seeds with \
+         `--share-pretraining`; kitchen-partial's runs use kitchen-mixed's, the same episodes).\n\n\
          | dataset | method | seeds | compared at env step | return (mean [95% CI]) | AUC (mean [95% CI]) \
-         | env steps to 1 task | to 2 tasks | to 3 tasks | last env step |\n\
-         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+         | env steps to 1 task | to 2 tasks | to 3 tasks | last env step | skill pretraining |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n"
     );
     for r in table_rows(grid) {
         let reach: Vec<String> = r
@@ -112,14 +142,15 @@ pub fn figure_table(grid: &GridRuns) -> String {
         };
         let cell = |t: &str| t.replace('|', "\\|");
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {last} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {last} | {} |\n",
             cell(&r.dataset),
             cell(&r.method),
             r.seeds,
             r.compared_at,
             interval_cell(r.final_return),
             interval_cell(r.auc),
-            reach.join(" | ")
+            reach.join(" | "),
+            cell(&r.pretraining_cell())
         ));
     }
     let source = if grid.from_manifest {
@@ -143,6 +174,16 @@ pub fn figure_table(grid: &GridRuns) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_pretraining_cell_says_shared_or_one_per_seed() {
+        let p = |names: &[&str]| names.iter().map(|n| n.to_string()).collect::<Vec<_>>();
+        assert_eq!(pretraining_cell(&[], 3), "–");
+        assert_eq!(pretraining_cell(&p(&["m/pretrain-seed1"]), 1), "m/pretrain-seed1");
+        assert_eq!(pretraining_cell(&p(&["m/pretrain-seed1"]), 3), "m/pretrain-seed1 (shared)");
+        assert_eq!(pretraining_cell(&p(&["a", "b", "c"]), 3), "one per seed");
+        assert_eq!(pretraining_cell(&p(&["a", "b"]), 3), "a, b");
+    }
 
     #[test]
     fn truncation_interpolates_the_end() {

@@ -9,6 +9,8 @@
 //! figure.
 
 use crate::grid_manifest::{ExpectedRun, MANIFEST_FILE, read_manifest};
+pub use crate::run_config::{CONFIG_FILE, Planner};
+use crate::run_config::{RunConfig, read_run_config};
 use crate::runs::EVAL_FILE;
 use crate::{EvalPoint, PlotError, read_eval_csv};
 use std::path::{Path, PathBuf};
@@ -17,15 +19,6 @@ use std::path::{Path, PathBuf};
 pub const PANEL_ORDER: [&str; 3] = ["kitchen-mixed", "kitchen-partial", "kitchen-complete"];
 /// The order of the grid's built-in methods when there is no manifest; others follow, by name.
 pub const METHOD_ORDER: [&str; 4] = ["supe", "mosaud", "mosaud-tdmpc", "mosaud-mppi"];
-/// The resolved config a run folder holds.
-pub const CONFIG_FILE: &str = "config.toml";
-
-/// The planner of a run (`online.planner` other than `none`) and the env step it acts from.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Planner {
-    pub name: String,
-    pub start: u64,
-}
 
 /// One seed of a method on a dataset, with at least one evaluation.
 #[derive(Clone, Debug, PartialEq)]
@@ -36,6 +29,9 @@ pub struct GridRun {
     pub points: Vec<EvalPoint>,
     /// `None` for `online.planner = "none"` (or a run without a readable config.toml).
     pub planner: Option<Planner>,
+    /// The skill pretraining the run used (`pretrain.out_dir`, its last two components:
+    /// `kitchen-mixed/pretrain-seed1`); `None` without a readable config.toml.
+    pub pretraining: Option<String>,
 }
 
 impl GridRun {
@@ -118,23 +114,6 @@ fn parse_run_name(name: &str) -> Option<(String, u64)> {
     (!method.is_empty() && method != "pretrain").then(|| (method.to_string(), seed))
 }
 
-/// The planner in `dir/config.toml`; an error names the file.
-fn read_planner(dir: &Path) -> Result<Option<Planner>, String> {
-    let path = dir.join(CONFIG_FILE);
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let table: toml::Table = toml::from_str(&text).map_err(|e| format!("{} is not TOML: {e}", path.display()))?;
-    let online = table.get("online").and_then(|v| v.as_table());
-    let name = online.and_then(|o| o.get("planner")).and_then(|v| v.as_str()).unwrap_or("none");
-    if name == "none" {
-        return Ok(None);
-    }
-    let start = online.and_then(|o| o.get("planner_start")).and_then(|v| v.as_integer());
-    let start = start
-        .and_then(|s| u64::try_from(s).ok())
-        .ok_or_else(|| format!("{} has `online.planner = \"{name}\"` but no `online.planner_start`", path.display()))?;
-    Ok(Some(Planner { name: name.into(), start }))
-}
-
 fn read_run(dir: &Path, seed: u64, notes: &mut Vec<String>) -> Found {
     let csv = dir.join(EVAL_FILE);
     if !csv.is_file() {
@@ -145,11 +124,12 @@ fn read_run(dir: &Path, seed: u64, notes: &mut Vec<String>) -> Found {
         Ok(p) => p,
         Err(e) => return Found::Gap(format!("unreadable: {e}")),
     };
-    let planner = read_planner(dir).unwrap_or_else(|e| {
+    let config = read_run_config(dir).unwrap_or_else(|e| {
         notes.push(format!("{e}: no planner switch-on mark for this run"));
-        None
+        RunConfig::default()
     });
-    Found::Run(GridRun { seed, dir: dir.to_path_buf(), points, planner })
+    let RunConfig { planner, pretraining } = config;
+    Found::Run(GridRun { seed, dir: dir.to_path_buf(), points, planner, pretraining })
 }
 
 /// The sub-folders of `dir`, by name (unreadable entries are skipped).

@@ -36,6 +36,7 @@ pub mod font;
 pub mod grid_manifest;
 pub mod grid_record;
 pub mod grid_runs;
+pub mod run_config;
 pub mod runs;
 pub mod summary;
 

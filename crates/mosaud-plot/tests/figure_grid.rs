@@ -152,7 +152,8 @@ fn a_partial_grid_gives_the_table_the_bands_and_both_pictures() {
     assert!(table.contains("- kitchen-complete / supe / seed 3: no run folder\n"), "{table}");
     assert!(table.contains("- kitchen-complete / supe / seed 4: no evaluations yet (no eval.csv)\n"), "{table}");
     assert!(table.contains("- kitchen-mixed / mosaud / seed 4: no run folder\n"), "{table}");
-    assert!(!table.contains("pretrain"), "{table}");
+    // The pretraining folder is no method: neither a row nor a missing run.
+    assert!(!table.contains("| pretrain |") && !table.contains("/ pretrain /"), "{table}");
     if let Ok(keep) = std::env::var("MOSAUD_PLOT_KEEP") {
         std::fs::write(format!("{keep}.md"), &table).unwrap();
     }

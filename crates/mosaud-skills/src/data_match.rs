@@ -3,7 +3,7 @@
 //!
 //! Pretraining reads a dataset's first `obs_dim` observation columns, actions and episode
 //! boundaries only ([`training_inputs_fingerprint`]). Datasets that differ just in rewards
-//! or goal columns — D4RL's kitchen-partial and kitchen-mixed hold the same episodes — give
+//! or goal columns — the kitchen-partial and kitchen-mixed files hold the same episodes — give
 //! the same model, so one pretraining serves both; anything else is refused, since labels
 //! and relabelling from a model trained on other states would be silently wrong.
 
