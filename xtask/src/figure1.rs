@@ -177,7 +177,8 @@ fn emit_scripts(args: &Figure1Args, root: &Path, cwd: &Path, emitter: &str, dir:
     if args.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
-    let mut spec = grid_spec(args, cwd.join(&args.out), &cwd.join(&args.out))?;
+    let out = cwd.join(&args.out);
+    let mut spec = grid_spec(args, out.clone(), &out)?;
     spec.config_dir = root.join("configs");
     let plan = expand(&spec)?;
     let mosaud = match &args.mosaud {

@@ -125,7 +125,9 @@ pub fn prepare_skills(cfg: &MosaudConfig, source: &str, signals: Option<&StopSig
     let dataset = mosaud_data::read_dataset(&cfg.pretrain.dataset)
         .with_context(|| format!("reading `pretrain.dataset` = {}", cfg.pretrain.dataset.display()))?
         .dataset;
-    let matched = mosaud_skills::data_match::check_training_data(&skill_meta, &skills_dir, &dataset).with_context(|| {
+    let dataset_fp = mosaud_skills::fingerprint::dataset_fingerprint(&dataset);
+    let matched = mosaud_skills::data_match::check_training_data(&skill_meta, &skills_dir, &dataset, &dataset_fp)
+        .with_context(|| {
         format!(
             "`pretrain.dataset` = {} does not fit the skills in `pretrain.out_dir`; set `pretrain.out_dir` to a fresh folder to pretrain on it, or `pretrain.dataset` to the data the skills were trained on",
             cfg.pretrain.dataset.display()
@@ -139,10 +141,8 @@ pub fn prepare_skills(cfg: &MosaudConfig, source: &str, signals: Option<&StopSig
             cfg.pretrain.dataset.display()
         );
     }
-    let provenance = Provenance {
-        skills_weights_sha256: skill_meta.weights_sha256.clone(),
-        dataset_fingerprint: mosaud_skills::fingerprint::dataset_fingerprint(&dataset),
-    };
+    let provenance =
+        Provenance { skills_weights_sha256: skill_meta.weights_sha256.clone(), dataset_fingerprint: dataset_fp };
     let (offline, _) =
         mosaud_skills::labels_cached(&vae, &skill_meta.weights_sha256, &dataset, &skills_dir.join("labels"))?;
     Ok(PreparedSkills { vae, provenance, dataset, offline })

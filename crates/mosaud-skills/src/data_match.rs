@@ -8,7 +8,7 @@
 //! and relabelling from a model trained on other states would be silently wrong.
 
 use crate::checkpoint::{CheckpointMeta, SkillCheckpointError};
-use crate::fingerprint::{dataset_fingerprint, training_inputs_fingerprint};
+use crate::fingerprint::training_inputs_fingerprint;
 use mosaud_data::Dataset;
 use std::path::Path;
 
@@ -21,10 +21,16 @@ pub enum DataMatch {
     SameInputs,
 }
 
-/// Checks that the checkpoint in `dir` (its `meta`) may serve `ds`; the error names the
-/// folder and both datasets.
-pub fn check_training_data(meta: &CheckpointMeta, dir: &Path, ds: &Dataset) -> Result<DataMatch, SkillCheckpointError> {
-    if meta.dataset_fingerprint == dataset_fingerprint(ds) {
+/// Checks that the checkpoint in `dir` (its `meta`) may serve `ds`, whose
+/// [`crate::fingerprint::dataset_fingerprint`] the caller has computed (`dataset_fp`); the error names the folder
+/// and both datasets.
+pub fn check_training_data(
+    meta: &CheckpointMeta,
+    dir: &Path,
+    ds: &Dataset,
+    dataset_fp: &str,
+) -> Result<DataMatch, SkillCheckpointError> {
+    if meta.dataset_fingerprint == dataset_fp {
         return Ok(DataMatch::Same);
     }
     let inputs = training_inputs_fingerprint(ds, meta.skills.obs_dim);
@@ -43,7 +49,7 @@ pub fn check_training_data(meta: &CheckpointMeta, dir: &Path, ds: &Dataset) -> R
             meta.dataset_name,
             &meta.dataset_fingerprint[..12.min(meta.dataset_fingerprint.len())],
             ds.name,
-            &dataset_fingerprint(ds)[..12],
+            &dataset_fp[..12.min(dataset_fp.len())],
         ),
     })
 }

@@ -8,14 +8,9 @@ use mosaud_data::{Dataset, FULL_OBS_DIM};
 pub fn dataset_fingerprint(ds: &Dataset) -> String {
     let mut h = Hasher::new();
     for v in [&ds.observations, &ds.actions, &ds.rewards] {
-        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
-        h.update(&bytes);
+        update_f32s(&mut h, v);
     }
-    h.update(&ds.terminals.iter().map(|&b| u8::from(b)).collect::<Vec<_>>());
-    h.update(&ds.timeouts.iter().map(|&b| u8::from(b)).collect::<Vec<_>>());
-    for &e in &ds.episode_ends {
-        h.update(&(e as u64).to_le_bytes());
-    }
+    update_episode_structure(&mut h, ds);
     h.finish_hex()
 }
 
@@ -24,22 +19,29 @@ pub fn dataset_fingerprint(ds: &Dataset) -> String {
 /// and not the goal columns. kitchen-partial and kitchen-mixed share these (the same
 /// episodes, other tasks rewarded), so a skill model trained on one serves the other.
 pub fn training_inputs_fingerprint(ds: &Dataset, obs_dim: usize) -> String {
+    assert!(obs_dim <= FULL_OBS_DIM, "training_inputs_fingerprint: obs_dim {obs_dim} > {FULL_OBS_DIM}");
     let mut h = Hasher::new();
     h.update(&(obs_dim as u64).to_le_bytes());
-    assert!(obs_dim <= FULL_OBS_DIM, "training_inputs_fingerprint: obs_dim {obs_dim} > {FULL_OBS_DIM}");
-    let obs: Vec<u8> = ds
-        .observations
-        .chunks(FULL_OBS_DIM)
-        .flat_map(|row| row[..obs_dim].iter().flat_map(|x| x.to_le_bytes()))
-        .collect();
-    h.update(&obs);
-    h.update(&ds.actions.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>());
+    for row in ds.observations.chunks(FULL_OBS_DIM) {
+        update_f32s(&mut h, &row[..obs_dim]);
+    }
+    update_f32s(&mut h, &ds.actions);
+    update_episode_structure(&mut h, ds);
+    h.finish_hex()
+}
+
+/// `values`, little-endian.
+fn update_f32s(h: &mut Hasher, values: &[f32]) {
+    h.update(&values.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>());
+}
+
+/// The end flags (one byte each) and the episode ends (u64 each), as both fingerprints hash them.
+fn update_episode_structure(h: &mut Hasher, ds: &Dataset) {
     h.update(&ds.terminals.iter().map(|&b| u8::from(b)).collect::<Vec<_>>());
     h.update(&ds.timeouts.iter().map(|&b| u8::from(b)).collect::<Vec<_>>());
     for &e in &ds.episode_ends {
         h.update(&(e as u64).to_le_bytes());
     }
-    h.finish_hex()
 }
 
 /// Hex SHA-256 of a string (config JSON, cache keys).

@@ -34,7 +34,7 @@ fn the_same_data_and_data_with_other_rewards_or_goals_are_served() {
     let ds = data();
     let meta = meta_of(&ds, true);
     let dir = Path::new("runs/x/checkpoint");
-    assert_eq!(check_training_data(&meta, dir, &ds).unwrap(), DataMatch::Same);
+    assert_eq!(check_training_data(&meta, dir, &ds, &dataset_fingerprint(&ds)).unwrap(), DataMatch::Same);
 
     let mut other_tasks = ds.clone();
     other_tasks.name = "other-tasks".into();
@@ -45,7 +45,10 @@ fn the_same_data_and_data_with_other_rewards_or_goals_are_served() {
         row[FULL_OBS_DIM - 1] += 1.0;
     }
     assert_ne!(dataset_fingerprint(&other_tasks), meta.dataset_fingerprint);
-    assert_eq!(check_training_data(&meta, dir, &other_tasks).unwrap(), DataMatch::SameInputs);
+    assert_eq!(
+        check_training_data(&meta, dir, &other_tasks, &dataset_fingerprint(&other_tasks)).unwrap(),
+        DataMatch::SameInputs
+    );
 }
 
 #[test]
@@ -65,7 +68,7 @@ fn other_states_actions_or_episodes_are_refused_naming_the_folder_and_both_datas
     changed.push(d);
     for (i, mut d) in changed.into_iter().enumerate() {
         d.name = format!("changed-{i}");
-        let e = check_training_data(&meta, dir, &d).unwrap_err().to_string();
+        let e = check_training_data(&meta, dir, &d, &dataset_fingerprint(&d)).unwrap_err().to_string();
         for part in ["runs/x/checkpoint", &ds.name, &d.name, "other observations, actions or episode boundaries"] {
             assert!(e.contains(part), "case {i}: {part:?} not in {e}");
         }
@@ -77,10 +80,11 @@ fn a_checkpoint_from_before_the_inputs_fingerprint_serves_its_own_data_only() {
     let ds = data();
     let meta = meta_of(&ds, false);
     let dir = Path::new("old/checkpoint");
-    assert_eq!(check_training_data(&meta, dir, &ds).unwrap(), DataMatch::Same);
+    assert_eq!(check_training_data(&meta, dir, &ds, &dataset_fingerprint(&ds)).unwrap(), DataMatch::Same);
     let mut other_rewards = ds.clone();
     other_rewards.rewards[0] += 1.0;
-    let e = check_training_data(&meta, dir, &other_rewards).unwrap_err().to_string();
+    let e =
+        check_training_data(&meta, dir, &other_rewards, &dataset_fingerprint(&other_rewards)).unwrap_err().to_string();
     assert!(e.contains("predates the training-inputs fingerprint"), "{e}");
     // And it reads back from JSON without the field.
     let json = serde_json::to_string(&meta).unwrap();
