@@ -18,6 +18,11 @@ pub struct DoctorArgs {
     /// (the dev and test profiles keep separate copies of libtorch's C++ glue).
     #[arg(long, default_value = "dev")]
     profile: String,
+    /// Run this `mosaud` binary as the runtime probe instead of building one (e.g. the one
+    /// `cargo test` built: a `cargo run -p mosaud-cli` after `cargo test --workspace`
+    /// resolves other dependency features and recompiles half the workspace).
+    #[arg(long, value_name = "PATH", conflicts_with = "profile")]
+    probe: Option<PathBuf>,
 }
 
 struct Check {
@@ -85,7 +90,7 @@ pub fn run(args: &DoctorArgs) -> Result<()> {
 
     // The runtime probe only makes sense when the files are there.
     let files_ok = checks.iter().all(|c| c.ok);
-    let probe = if files_ok { Some(run_probe(&l, &args.profile)) } else { None };
+    let probe = if files_ok { Some(run_probe(&l, args)) } else { None };
     let mut probe_json = Value::Null;
     match &probe {
         None => checks.push(Check {
@@ -235,27 +240,33 @@ fn env_path(var: &str, default: PathBuf) -> PathBuf {
     std::env::var_os(var).map(PathBuf::from).unwrap_or(default)
 }
 
-/// Builds and runs `mosaud doctor --json` (the first run compiles tch: a few minutes).
-fn run_probe(l: &Layout, profile: &str) -> Result<Value, String> {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    eprintln!("doctor: building and running the runtime probe (`mosaud doctor --json`)...");
-    let out = Command::new(cargo)
-        .current_dir(&l.root)
-        .args([
-            "run",
-            "--quiet",
-            "--profile",
-            profile,
-            "--package",
-            "mosaud-cli",
-            "--bin",
-            "mosaud",
-            "--",
-            "doctor",
-            "--json",
-        ])
-        .output()
-        .map_err(|e| format!("cannot run cargo: {e}"))?;
+/// Builds (unless `--probe` names a binary) and runs `mosaud doctor --json` (the first
+/// build compiles tch: a few minutes).
+fn run_probe(l: &Layout, args: &DoctorArgs) -> Result<Value, String> {
+    let out = match &args.probe {
+        Some(bin) => {
+            if !bin.is_file() {
+                return Err(format!(
+                    "--probe {}: no such file; build it with `cargo build --bin mosaud`",
+                    bin.display()
+                ));
+            }
+            eprintln!("doctor: running the runtime probe `{} doctor --json`...", bin.display());
+            Command::new(bin).args(["doctor", "--json"]).output()
+        }
+        None => {
+            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+            eprintln!("doctor: building and running the runtime probe (`mosaud doctor --json`)...");
+            let (profile, bin) = (args.profile.as_str(), ["--package", "mosaud-cli", "--bin", "mosaud"]);
+            Command::new(cargo)
+                .current_dir(&l.root)
+                .args(["run", "--quiet", "--profile", profile])
+                .args(bin)
+                .args(["--", "doctor", "--json"])
+                .output()
+        }
+    }
+    .map_err(|e| format!("cannot run the probe: {e}"))?;
     if !out.status.success() {
         let err = String::from_utf8_lossy(&out.stderr);
         let tail: Vec<&str> = err.lines().rev().take(8).collect();

@@ -16,7 +16,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum TrainPreset {
-    /// Every phase and three evaluations in well under a minute (pretraining: 30 steps).
+    /// Every phase and three evaluations in well under a minute (pretraining: 30 steps;
+    /// planners: 64 candidates).
     Smoke,
     /// About 45 minutes of online training on 2 CPU cores (pretraining: the cpu preset).
     Cpu,
@@ -53,6 +54,7 @@ pub fn resolve(args: &TrainArgs) -> Result<MosaudConfig> {
         pretrain.apply(&mut cfg.pretrain);
         if matches!(p, TrainPreset::Smoke) {
             crate::dynamics::smoke_schedule(&mut cfg);
+            mosaud_config::smoke_planners(&mut cfg.planner);
         }
     }
     Ok(apply_sets(&cfg, &args.sets)?.with_component_precisions())

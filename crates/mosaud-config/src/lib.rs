@@ -33,7 +33,9 @@ use std::path::Path;
 pub mod overrides;
 pub mod planners;
 pub use overrides::apply_sets;
-pub use planners::{PLANNERS, PlannerSection, build_planner, planning_settings, planning_settings_may_change};
+pub use planners::{
+    PLANNERS, PlannerSection, build_planner, planning_settings, planning_settings_may_change, smoke_planners,
+};
 
 /// `configs/<dataset>.toml`. Missing sections take their defaults (the reference values).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

@@ -61,6 +61,17 @@ fn resolved_mppi(cfg: &MosaudConfig) -> MppiConfig {
     c
 }
 
+/// The smoke preset's planners (`--preset smoke`): 64 candidates instead of 537 (CEM) or
+/// 536 (MPPI), 8 elites. A test exercises the same code paths (every iteration, the policy
+/// trajectories, the elites, warm start) at an eighth of the cost; horizon, iterations and
+/// the profile's rules stay as configured.
+pub fn smoke_planners(section: &mut PlannerSection) {
+    let cem = &mut section.cem;
+    (cem.samples, cem.policy_trajectories, cem.elites) = (Some(56), Some(8), Some(8));
+    let mppi = &mut section.mppi;
+    (mppi.samples, mppi.policy_trajectories, mppi.elites) = (56, 8, 8);
+}
+
 /// What a MoSAUD run's checkpoint records of its planning settings: the resolved planner
 /// config and `[dynamics]` (a resume with other values is refused by key).
 pub fn planning_settings(cfg: &MosaudConfig) -> serde_json::Value {
@@ -100,6 +111,20 @@ mod tests {
         cfg.planner.cem.elites = Some(0);
         let e = build_planner(&cfg).err().unwrap().to_string();
         assert!(e.contains("planner.cem.elites"), "{e}");
+    }
+
+    #[test]
+    fn the_smoke_planners_are_small_and_valid() {
+        let mut cfg = MosaudConfig::default();
+        smoke_planners(&mut cfg.planner);
+        let cem = cfg.planner.cem.resolve();
+        assert_eq!((cem.candidates(), cem.elites, cem.iterations), (64, 8, 6));
+        let mppi = resolved_mppi(&cfg);
+        assert_eq!((mppi.candidates(), mppi.weighted(), mppi.iterations), (64, 8, 6));
+        for planner in ["cem", "mppi"] {
+            cfg.online.planner = planner.into();
+            assert!(build_planner(&cfg).unwrap().is_some(), "{planner}");
+        }
     }
 
     #[test]

@@ -1,7 +1,8 @@
 //! `cargo xtask doctor` on the real installation, and on a broken one.
 //!
-//! `--profile test` lets the doctor's probe reuse the binaries `cargo test` just built instead
-//! of compiling libtorch's C++ glue a second time for the dev profile.
+//! The probe is the `mosaud` this test run built (`--probe`): the doctor's own `cargo run -p
+//! mosaud-cli` would resolve other dependency features than `cargo test --workspace` and
+//! recompile half the workspace (a plain `cargo xtask doctor` builds its probe that way).
 
 use serde_json::Value;
 use std::process::Command;
@@ -9,7 +10,8 @@ use std::process::Command;
 fn doctor(extra_env: &[(&str, &str)]) -> (i32, Value) {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut cmd = Command::new(cargo);
-    cmd.current_dir(mosaud_tests::repo_root()).args(["xtask", "doctor", "--json", "--profile", "test"]);
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    cmd.current_dir(root).args(["xtask", "doctor", "--json", "--probe", env!("CARGO_BIN_EXE_mosaud")]);
     for (k, v) in extra_env {
         cmd.env(k, v);
     }
