@@ -14,8 +14,7 @@ pub struct DoctorArgs {
     /// Print the report as one JSON object instead of a table.
     #[arg(long)]
     json: bool,
-    /// Cargo profile to build the runtime probe with. `test` reuses what `cargo test` built
-    /// (the dev and test profiles keep separate copies of libtorch's C++ glue).
+    /// Cargo profile to build the runtime probe with (`--probe` runs a built one instead).
     #[arg(long, default_value = "dev")]
     profile: String,
     /// Run this `mosaud` binary as the runtime probe instead of building one (e.g. the one
