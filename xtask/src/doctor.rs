@@ -256,11 +256,9 @@ fn run_probe(l: &Layout, args: &DoctorArgs) -> Result<Value, String> {
         None => {
             let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
             eprintln!("doctor: building and running the runtime probe (`mosaud doctor --json`)...");
-            let (profile, bin) = (args.profile.as_str(), ["--package", "mosaud-cli", "--bin", "mosaud"]);
             Command::new(cargo)
                 .current_dir(&l.root)
-                .args(["run", "--quiet", "--profile", profile])
-                .args(bin)
+                .args(["run", "--quiet", "--profile", &args.profile, "--package", "mosaud-cli", "--bin", "mosaud"])
                 .args(["--", "doctor", "--json"])
                 .output()
         }

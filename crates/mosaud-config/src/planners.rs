@@ -63,8 +63,8 @@ fn resolved_mppi(cfg: &MosaudConfig) -> MppiConfig {
 
 /// The smoke preset's planners (`--preset smoke`): 64 candidates instead of 537 (CEM) or
 /// 536 (MPPI), 8 elites. A test exercises the same code paths (every iteration, the policy
-/// trajectories, the elites, MPPI's warm start) at an eighth of the cost; horizon, iterations and
-/// the profile's rules stay as configured.
+/// trajectories, the elites, MPPI's warm start) at an eighth of the cost; horizon,
+/// iterations and the profile's rules stay as configured.
 pub fn smoke_planners(section: &mut PlannerSection) {
     let cem = &mut section.cem;
     (cem.samples, cem.policy_trajectories, cem.elites) = (Some(56), Some(8), Some(8));

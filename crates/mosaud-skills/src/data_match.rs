@@ -22,8 +22,8 @@ pub enum DataMatch {
 }
 
 /// Checks that the checkpoint in `dir` (its `meta`) may serve `ds`, whose
-/// [`crate::fingerprint::dataset_fingerprint`] the caller has computed (`dataset_fp`); the error names the folder
-/// and both datasets.
+/// [`crate::fingerprint::dataset_fingerprint`] the caller has computed (`dataset_fp`); the
+/// error names the folder and both datasets.
 pub fn check_training_data(
     meta: &CheckpointMeta,
     dir: &Path,
