@@ -9,9 +9,12 @@
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::Read;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 /// The lock file inside a locked folder.
 pub const LOCK_FILE: &str = ".mosaud.lock";
+/// How long a held lock is retried before the folder counts as busy.
+pub const RELEASE_GRACE: Duration = Duration::from_millis(500);
 
 #[derive(Debug, thiserror::Error)]
 pub enum DirLockError {
@@ -32,7 +35,8 @@ pub struct DirLock {
 
 impl DirLock {
     /// Locks `dir` (created if missing) for this process, recording `what` (e.g. the command)
-    /// for the message another writer gets. Fails at once, without waiting, when it is held.
+    /// for the message another writer gets. Fails when it is still held after
+    /// [`RELEASE_GRACE`].
     pub fn acquire(dir: &Path, what: &str) -> Result<Self, DirLockError> {
         let path = dir.join(LOCK_FILE);
         let io = |source| DirLockError::Io { path: path.clone(), source };
@@ -41,18 +45,27 @@ impl DirLock {
         // The lock is held through a read-only descriptor (flock needs no write access), so a
         // held lock never keeps the file system busy for writing (a remount read-only, say).
         let mut file = File::open(&path).map_err(io)?;
-        match file.try_lock() {
-            Ok(()) => {}
-            Err(TryLockError::WouldBlock) => {
-                let mut holder = String::new();
-                let _ = file.read_to_string(&mut holder);
-                let holder = match holder.trim() {
-                    "" => "its pid is not recorded".to_string(),
-                    h => h.to_string(),
-                };
-                return Err(DirLockError::Busy { dir: dir.to_path_buf(), holder });
+        let since = Instant::now();
+        loop {
+            match file.try_lock() {
+                Ok(()) => break,
+                // A lock just released can live on for a moment in a child that another
+                // thread of the releasing process forked before the release: the child holds a
+                // copy of the descriptor until its exec closes it. A real holder keeps it longer.
+                Err(TryLockError::WouldBlock) if since.elapsed() < RELEASE_GRACE => {
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                Err(TryLockError::WouldBlock) => {
+                    let mut holder = String::new();
+                    let _ = file.read_to_string(&mut holder);
+                    let holder = match holder.trim() {
+                        "" => "its pid is not recorded".to_string(),
+                        h => h.to_string(),
+                    };
+                    return Err(DirLockError::Busy { dir: dir.to_path_buf(), holder });
+                }
+                Err(TryLockError::Error(e)) => return Err(io(e)),
             }
-            Err(TryLockError::Error(e)) => return Err(io(e)),
         }
         // The holder's note, through a short-lived descriptor (a flock belongs to the
         // descriptor that took it; closing another one keeps it).
@@ -84,5 +97,18 @@ mod tests {
         let text = std::fs::read_to_string(run.join(LOCK_FILE)).unwrap();
         assert_eq!(text, format!("pid {pid}: mosaud train (second)\n"));
         drop(again);
+    }
+
+    #[test]
+    fn a_lock_released_within_the_grace_is_taken() {
+        let dir = tempfile::tempdir().unwrap();
+        let first = DirLock::acquire(dir.path(), "first").unwrap();
+        let release = std::thread::spawn(move || {
+            std::thread::sleep(RELEASE_GRACE / 5);
+            drop(first);
+        });
+        let second = DirLock::acquire(dir.path(), "second");
+        release.join().unwrap();
+        assert!(second.is_ok(), "{second:?}");
     }
 }

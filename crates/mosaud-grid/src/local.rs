@@ -5,7 +5,8 @@
 //!   resumes them (every `mosaud` command resumes from its own checkpoint).
 //! - A failed step blocks its dependents; the other steps go on.
 //! - stdout and stderr of a step are appended to `<out>/logs/<id>.log`.
-//! - `<out>/manifest.json` is rewritten on every change of state.
+//! - `<out>/manifest.json` is rewritten on every change of state. Steps of another spec run
+//!   into the same folder earlier stay in it, after this plan's ([`Manifest::keep_other_specs`]).
 //! - SIGINT or SIGTERM: no step is started any more, the signal is forwarded to the running
 //!   steps (each stops at its next checkpoint and exits 130/143), they are waited for and
 //!   the manifest is written. The children run in their own process groups, so a terminal's
@@ -130,6 +131,9 @@ pub fn run_local(plan: &Plan, opts: &LocalOptions) -> Result<Summary, LocalError
             rec.state = State::Done;
             summary.skipped.push(step.id.clone());
         }
+    }
+    if let Some(old) = &old {
+        manifest.keep_other_specs(old, &opts.workdir);
     }
     manifest.write(&manifest_path)?;
 

@@ -125,6 +125,29 @@ impl Manifest {
         Self { format: FORMAT.into(), spec: plan.spec.clone(), updated_unix_s: now_unix_s(), steps }
     }
 
+    /// Appends the records of `old` (the folder's previous manifest) whose steps this
+    /// manifest lacks, after its own: a grid run into the folder with another spec (other
+    /// methods, datasets or seeds) stays listed, so that `mosaud figure` still expects its
+    /// runs. Their progress is re-read from the files (kept as it was when they cannot be
+    /// read). A record whose files say done becomes `done`, and a `running` one (its scheduler
+    /// was killed) `not_started`: no local scheduler runs it now, since the caller holds the
+    /// folder's lock, and on Slurm the states its tasks wrote are merged in afterwards. The
+    /// plan's steps keep their indices: they come first.
+    pub fn keep_other_specs(&mut self, old: &Manifest, workdir: &Path) {
+        let others: Vec<StepRecord> = old.steps.iter().filter(|o| self.record(&o.id).is_none()).cloned().collect();
+        for mut rec in others {
+            if let Ok(progress) = crate::status::status(&rec.done_when, workdir) {
+                rec.progress = progress;
+            }
+            if rec.progress.is_done() {
+                rec.state = State::Done;
+            } else if rec.state == State::Running {
+                rec.state = State::NotStarted;
+            }
+            self.steps.push(rec);
+        }
+    }
+
     /// The record of step `id`.
     pub fn record_mut(&mut self, id: &str) -> Option<&mut StepRecord> {
         self.steps.iter_mut().find(|r| r.id == id)

@@ -148,3 +148,35 @@ fn one_job_runs_the_preparation_first_and_every_first_seed_before_a_second() {
     let seeds: Vec<u64> = order[first_online..].iter().map(|s| s.seed.unwrap()).collect();
     assert_eq!(seeds, [1, 1, 1, 1, 2, 2, 2, 2], "online runs of seed 1 first: {seeds:?}");
 }
+
+#[test]
+fn a_second_spec_in_the_same_folder_keeps_the_first_specs_steps_in_the_manifest() {
+    let dir = tempfile::tempdir().unwrap();
+    let mosaud = fake_mosaud(dir.path(), "no-such-command:*", false);
+    let first = expand(&smoke_grid(dir.path(), &[Dataset::Complete], "supe", &[1, 2])).unwrap();
+    run_local(&first, &options(&mosaud, 2)).unwrap();
+
+    // The first spec's seed 1 as a killed scheduler leaves it: `running`, not finished.
+    let path = dir.path().join("out/manifest.json");
+    let mut json: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let steps = json["steps"].as_array_mut().unwrap();
+    let seed1 = steps.iter_mut().find(|s| s["id"] == "online-kitchen-complete-supe-seed1").unwrap();
+    seed1["state"] = "running".into();
+    seed1["done_when"]["max_env_steps"] = 1_000_000_000u64.into();
+    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+
+    let second = expand(&smoke_grid(dir.path(), &[Dataset::Complete], "mosaud", &[1])).unwrap();
+    run_local(&second, &options(&mosaud, 2)).unwrap();
+    let m = Manifest::read(&path).unwrap().unwrap();
+    let ids: Vec<&str> = m.steps.iter().map(|r| r.id.as_str()).collect();
+    let own: Vec<&str> = second.steps.iter().map(|s| s.id.as_str()).collect();
+    assert_eq!(ids[..own.len()], own[..], "the running spec's steps first, in plan order");
+    let kept = ["pretrain-kitchen-complete-seed2", "labels-kitchen-complete-seed2"];
+    let kept = [&kept[..], &["online-kitchen-complete-supe-seed1", "online-kitchen-complete-supe-seed2"]].concat();
+    assert_eq!(ids[own.len()..], kept[..], "then the first spec's steps that the second lacks (seed 2's preparation)");
+    assert!(m.steps[..own.len()].iter().all(|r| r.state == State::Done), "{:?}", m.steps);
+    let kept = m.record("online-kitchen-complete-supe-seed1").unwrap();
+    assert_eq!(kept.state, State::NotStarted, "nothing runs it now");
+    assert!(matches!(kept.progress, mosaud_grid::Status::Partial { .. }), "re-read: {:?}", kept.progress);
+    assert_eq!(m.record("online-kitchen-complete-supe-seed2").unwrap().state, State::Done);
+}

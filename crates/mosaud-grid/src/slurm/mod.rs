@@ -170,6 +170,9 @@ fn write_manifest(plan: &Plan, paths: &Paths) -> Result<PathBuf, SlurmError> {
             rec.state = State::Done;
         }
     }
+    if let Some(old) = &old {
+        m.keep_other_specs(old, &paths.workdir);
+    }
     merge_states(&mut m, &paths.out)?;
     m.write(&path)?;
     Ok(path)
