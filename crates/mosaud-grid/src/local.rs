@@ -120,20 +120,12 @@ pub fn run_local(plan: &Plan, opts: &LocalOptions) -> Result<Summary, LocalError
     if let Some(old) = &old {
         old.check_preset(&manifest_path, plan.spec.preset)?;
     }
-    let mut manifest = Manifest::new(plan, &opts.workdir);
+    let mut manifest = Manifest::resumed(plan, old.as_ref(), &opts.workdir)?;
     let mut summary = Summary::default();
-    for (step, rec) in plan.steps.iter().zip(manifest.steps.iter_mut()) {
-        rec.progress = status(&step.done_when, &opts.workdir)?;
-        if let Some(o) = old.as_ref().and_then(|o| o.record(&step.id)) {
-            (rec.started_unix_s, rec.finished_unix_s) = (o.started_unix_s, o.finished_unix_s);
-        }
-        if rec.progress.is_done() {
-            rec.state = State::Done;
+    for (step, rec) in plan.steps.iter().zip(&manifest.steps) {
+        if rec.state == State::Done {
             summary.skipped.push(step.id.clone());
         }
-    }
-    if let Some(old) = &old {
-        manifest.keep_other_specs(old, &opts.workdir);
     }
     manifest.write(&manifest_path)?;
 

@@ -5,7 +5,7 @@
 
 use crate::grid::{Dataset, GridSpec, Preset};
 use crate::plan::{DoneWhen, Plan, Step, StepKind};
-use crate::status::Status;
+use crate::status::{Status, StatusError, status};
 use mosaud_base::hash::Hasher;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -125,6 +125,27 @@ impl Manifest {
         Self { format: FORMAT.into(), spec: plan.spec.clone(), updated_unix_s: now_unix_s(), steps }
     }
 
+    /// The manifest a new invocation of `plan` starts from: each step's progress from its
+    /// files (`done` when they say so) and its last start and end times from `old`, the
+    /// folder's previous manifest; then `old`'s steps of other specs
+    /// ([`Self::keep_other_specs`]).
+    pub fn resumed(plan: &Plan, old: Option<&Manifest>, workdir: &Path) -> Result<Self, StatusError> {
+        let mut m = Self::new(plan, workdir);
+        for (step, rec) in plan.steps.iter().zip(m.steps.iter_mut()) {
+            rec.progress = status(&step.done_when, workdir)?;
+            if let Some(o) = old.and_then(|o| o.record(&step.id)) {
+                (rec.started_unix_s, rec.finished_unix_s) = (o.started_unix_s, o.finished_unix_s);
+            }
+            if rec.progress.is_done() {
+                rec.state = State::Done;
+            }
+        }
+        if let Some(old) = old {
+            m.keep_other_specs(old, workdir);
+        }
+        Ok(m)
+    }
+
     /// Appends the records of `old` (the folder's previous manifest) whose steps this
     /// manifest lacks, after its own: a grid run into the folder with another spec (other
     /// methods, datasets or seeds) stays listed, so that `mosaud figure` still expects its
@@ -136,7 +157,7 @@ impl Manifest {
     pub fn keep_other_specs(&mut self, old: &Manifest, workdir: &Path) {
         let others: Vec<StepRecord> = old.steps.iter().filter(|o| self.record(&o.id).is_none()).cloned().collect();
         for mut rec in others {
-            if let Ok(progress) = crate::status::status(&rec.done_when, workdir) {
+            if let Ok(progress) = status(&rec.done_when, workdir) {
                 rec.progress = progress;
             }
             if rec.progress.is_done() {

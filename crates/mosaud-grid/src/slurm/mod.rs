@@ -24,10 +24,10 @@ pub use stage::{collect_argv, done_check_words};
 pub const LIB_SH: &str = include_str!("lib.sh");
 pub use submit::JOBS_FILE;
 
-use crate::manifest::{MANIFEST_FILE, Manifest, ManifestError, State};
+use crate::manifest::{MANIFEST_FILE, Manifest, ManifestError};
 use crate::plan::{Plan, Step, StepKind};
 use crate::states::merge_states;
-use crate::status::{StatusError, status};
+use crate::status::StatusError;
 use std::path::{Path, PathBuf};
 
 /// A stage: the steps of one kind, or the collect job after them.
@@ -160,19 +160,7 @@ fn write_manifest(plan: &Plan, paths: &Paths) -> Result<PathBuf, SlurmError> {
     if let Some(old) = &old {
         old.check_preset(&path, plan.spec.preset)?;
     }
-    let mut m = Manifest::new(plan, &paths.workdir);
-    for (step, rec) in plan.steps.iter().zip(m.steps.iter_mut()) {
-        rec.progress = status(&step.done_when, &paths.workdir)?;
-        if let Some(o) = old.as_ref().and_then(|o| o.record(&step.id)) {
-            (rec.started_unix_s, rec.finished_unix_s) = (o.started_unix_s, o.finished_unix_s);
-        }
-        if rec.progress.is_done() {
-            rec.state = State::Done;
-        }
-    }
-    if let Some(old) = &old {
-        m.keep_other_specs(old, &paths.workdir);
-    }
+    let mut m = Manifest::resumed(plan, old.as_ref(), &paths.workdir)?;
     merge_states(&mut m, &paths.out)?;
     m.write(&path)?;
     Ok(path)
