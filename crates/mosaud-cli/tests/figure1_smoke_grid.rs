@@ -37,9 +37,10 @@ fn return_at(curve: &[(u64, f64)], step: u64) -> f64 {
     curve.iter().find(|(s, _)| *s == step).map(|(_, r)| *r).expect("an evaluation at the compared step")
 }
 
-/// Trapezoidal area under the curve up to `step`, divided by its span: the mean return.
-fn auc(curve: &[(u64, f64)], step: u64) -> f64 {
-    let pts: Vec<_> = curve.iter().filter(|(s, _)| *s <= step).collect();
+/// Trapezoidal area under the curve from `from` to `to`, divided by its span: the mean return
+/// (the smoke runs evaluate at both ends).
+fn auc(curve: &[(u64, f64)], from: u64, to: u64) -> f64 {
+    let pts: Vec<_> = curve.iter().filter(|(s, _)| (from..=to).contains(s)).collect();
     let area: f64 = pts.windows(2).map(|w| (w[1].0 - w[0].0) as f64 * (w[0].1 + w[1].1) / 2.0).sum();
     area / (pts.last().unwrap().0 - pts[0].0) as f64
 }
@@ -114,9 +115,12 @@ fn the_smoke_grid_gives_the_figure_and_a_table_that_matches_the_csvs() {
             assert_eq!(row[2], "2", "seeds: {row:?}");
             assert_eq!(row[3], common.to_string(), "compared at: {row:?}");
             let ret = mean(&|c| return_at(c, common));
-            let area = mean(&|c| auc(c, common));
+            let area = mean(&|c| auc(c, 0, common));
+            // From MoSAUD's planner switch-on (the smoke preset's `online.planner_start`), SUPE too.
+            let after = mean(&|c| auc(c, 600, common));
             assert!((lead(&row[4]) - ret).abs() <= 0.005 + 1e-9, "return {ret:.4} vs {row:?}");
             assert!((lead(&row[5]) - area).abs() <= 0.005 + 1e-9, "AUC {area:.4} vs {row:?}");
+            assert!((lead(&row[6]) - after).abs() <= 0.005 + 1e-9, "AUC after switch-on {after:.4} vs {row:?}");
             // Env steps to 1 task: the first evaluation with return ≥ 1, over the seeds that got there.
             let reached: Vec<u64> =
                 runs.iter().filter_map(|c| c.iter().find(|(_, r)| *r >= 1.0).map(|(s, _)| *s)).collect();
@@ -125,10 +129,10 @@ fn the_smoke_grid_gives_the_figure_and_a_table_that_matches_the_csvs() {
             } else {
                 format!("{:.0} ({}/2)", reached.iter().sum::<u64>() as f64 / reached.len() as f64, reached.len())
             };
-            assert_eq!(row[6], expect, "env steps to 1 task: {row:?}");
+            assert_eq!(row[7], expect, "env steps to 1 task: {row:?}");
             // The pretraining the runs used: one per dataset for both seeds, mixed's for partial.
             let pretrained = if dataset == Dataset::Partial { Dataset::Mixed } else { dataset };
-            assert_eq!(row[10], format!("{}/pretrain-seed1 (shared)", pretrained.name()), "{row:?}");
+            assert_eq!(row[11], format!("{}/pretrain-seed1 (shared)", pretrained.name()), "{row:?}");
         }
     }
 }

@@ -10,6 +10,11 @@
 //! reached (a run's value there is its evaluation, or the interpolation between the two
 //! around it). Steps to reach k tasks use each run's whole curve and say how many seeds got
 //! there.
+//!
+//! Before a planner switches on, a planning method trains as SUPE does, so the whole-run area
+//! mixes that stretch with the one the planner acts in. The table therefore also gives the
+//! area **after switch-on**: from the dataset's (earliest) `online.planner_start` to the
+//! common step, for every method alike, SUPE included.
 
 use crate::EvalPoint;
 use crate::bootstrap::{Interval, RESAMPLES, mean_interval, value_at};
@@ -30,6 +35,9 @@ pub struct TableRow {
     /// [`area_under_curve`] of each run up to `compared_at`, over the seeds (runs with two
     /// evaluations or more there).
     pub auc: Option<Interval>,
+    /// [`area_under_curve`] of each run between the dataset's planner switch-on step and
+    /// `compared_at`, over the seeds; `None` without a planner or before it switched on.
+    pub auc_after_switch_on: Option<Interval>,
     /// Per [`REACH_TASKS`] entry: the mean env steps over the seeds that reached it, and how many did.
     pub reach: [(Option<f64>, usize); 3],
     /// The smallest and the largest last env step over the seeds.
@@ -66,11 +74,29 @@ pub fn truncate_at(run: &[EvalPoint], step: u64) -> Vec<EvalPoint> {
     out
 }
 
+/// `run` between `from` and `to`: its evaluations strictly inside and its values at both ends
+/// (interpolated where it has no evaluation); empty when either end is outside its span.
+pub fn window(run: &[EvalPoint], from: u64, to: u64) -> Vec<EvalPoint> {
+    let Some(ret) = value_at(run, from) else { return Vec::new() };
+    let mut out = truncate_at(run, to);
+    out.retain(|p| p.env_step > from);
+    if out.is_empty() {
+        return out;
+    }
+    let skill_step = run.iter().find(|p| p.env_step >= from).map_or(0, |p| p.skill_step);
+    out.insert(0, EvalPoint { env_step: from, skill_step, ret });
+    out
+}
+
 /// The row of `method` on a dataset whose common step is `at`.
 pub fn row(dataset: &DatasetRuns, method: &MethodRuns, at: u64) -> TableRow {
     let curves = method.curves();
     let finals: Vec<f64> = curves.iter().filter_map(|r| value_at(r, at)).collect();
     let aucs: Vec<f64> = curves.iter().filter_map(|r| area_under_curve(&truncate_at(r, at))).collect();
+    let after: Vec<f64> = match dataset.planner_start() {
+        Some(start) if start < at => curves.iter().filter_map(|r| area_under_curve(&window(r, start, at))).collect(),
+        _ => Vec::new(),
+    };
     let reach = REACH_TASKS.map(|k| {
         let steps: Vec<f64> = curves.iter().filter_map(|r| steps_to_reach(r, k)).map(|s| s as f64).collect();
         ((!steps.is_empty()).then(|| steps.iter().sum::<f64>() / steps.len() as f64), steps.len())
@@ -90,6 +116,7 @@ pub fn row(dataset: &DatasetRuns, method: &MethodRuns, at: u64) -> TableRow {
         compared_at: at,
         final_return: mean_interval(&finals),
         auc: mean_interval(&aucs),
+        auc_after_switch_on: mean_interval(&after),
         reach,
         last_env_step,
         pretrainings,
@@ -119,13 +146,15 @@ pub fn figure_table(grid: &GridRuns) -> String {
         "Return and AUC are compared at each dataset's common env step (the last env step that all of \
          its runs have reached), as mean over seeds [95% percentile-bootstrap interval of that mean, \
          {RESAMPLES} resamples]. AUC: the area under the eval curve up to that step divided by its span \
-         (the mean return over the run, in tasks). Env steps to k tasks: the first evaluation with a \
+         (the mean return over the run, in tasks). AUC after switch-on: the same from the dataset's \
+         planner switch-on step (`online.planner_start`, the earliest of its runs) to the common step, \
+         for every method alike; – before a planner has acted. Env steps to k tasks: the first evaluation with a \
          return of k or more on each run's whole curve, mean over the seeds that reached it (k/n reached). \
          Skill pretraining: the `pretrain.out_dir` the runs used (one for all seeds with \
          `--share-pretraining`; kitchen-partial's runs use kitchen-mixed's, the same episodes).\n\n\
          | dataset | method | seeds | compared at env step | return (mean [95% CI]) | AUC (mean [95% CI]) \
-         | env steps to 1 task | to 2 tasks | to 3 tasks | last env step | skill pretraining |\n\
-         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n"
+         | AUC after switch-on | env steps to 1 task | to 2 tasks | to 3 tasks | last env step | skill pretraining |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n"
     );
     for r in table_rows(grid) {
         let reach: Vec<String> = r
@@ -142,13 +171,14 @@ pub fn figure_table(grid: &GridRuns) -> String {
         };
         let cell = |t: &str| t.replace('|', "\\|");
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {last} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {last} | {} |\n",
             cell(&r.dataset),
             cell(&r.method),
             r.seeds,
             r.compared_at,
             interval_cell(r.final_return),
             interval_cell(r.auc),
+            interval_cell(r.auc_after_switch_on),
             reach.join(" | "),
             cell(&r.pretraining_cell())
         ));
@@ -193,5 +223,19 @@ mod tests {
         let half = truncate_at(&run, 1500);
         assert_eq!(half.last().map(|q| (q.env_step, q.ret)), Some((1500, 2.0)));
         assert!(truncate_at(&run, 2500).is_empty());
+    }
+
+    #[test]
+    fn a_window_interpolates_both_ends() {
+        let p = |env_step, ret| EvalPoint { env_step, skill_step: env_step / 100, ret };
+        let run = vec![p(0, 0.0), p(1000, 1.0), p(2000, 3.0), p(3000, 3.0)];
+        let w: Vec<(u64, f64)> = window(&run, 500, 2500).iter().map(|q| (q.env_step, q.ret)).collect();
+        assert_eq!(w, vec![(500, 0.5), (1000, 1.0), (2000, 3.0), (2500, 3.0)]);
+        let exact: Vec<u64> = window(&run, 1000, 2000).iter().map(|q| q.env_step).collect();
+        assert_eq!(exact, vec![1000, 2000]);
+        // (0.5 + 1) / 2 · 500 + (1 + 3) / 2 · 1000 + 3 · 500 = 3875, over 2000 steps.
+        assert!((area_under_curve(&window(&run, 500, 2500)).unwrap() - 3875.0 / 2000.0).abs() < 1e-12);
+        assert!(window(&run, 2500, 3500).is_empty());
+        assert!(window(&run, 3000, 3000).is_empty());
     }
 }

@@ -73,6 +73,12 @@ impl DatasetRuns {
     pub fn common_step(&self) -> u64 {
         self.methods.iter().flat_map(|m| &m.runs).map(GridRun::last_env_step).min().unwrap_or(0)
     }
+
+    /// The earliest planner switch-on step of the dataset's runs (`None`: no run plans): where
+    /// the table's after-switch-on area starts, for every method alike.
+    pub fn planner_start(&self) -> Option<u64> {
+        self.methods.iter().flat_map(MethodRuns::planner_starts).min()
+    }
 }
 
 /// A run that is expected but has no curve yet, or has not finished.

@@ -77,6 +77,9 @@ fn expected_row(dataset: &str, method: &str, seeds: &[&[f64]], at: usize) -> Str
     // Trapezoids over equal spacing, divided by the span: the mean of the trapezoid heights.
     let aucs: Vec<f64> =
         seeds.iter().map(|r| (1..=at).map(|i| (r[i - 1] + r[i]) / 2.0).sum::<f64>() / at as f64).collect();
+    let on = (20_000 / EVERY) as usize;
+    let after: Vec<f64> =
+        seeds.iter().map(|r| (on + 1..=at).map(|i| (r[i - 1] + r[i]) / 2.0).sum::<f64>() / (at - on) as f64).collect();
     let cell = |xs: &[f64]| {
         let mean = xs.iter().sum::<f64>() / xs.len() as f64;
         let ci = mean_interval(xs).unwrap();
@@ -103,10 +106,11 @@ fn expected_row(dataset: &str, method: &str, seeds: &[&[f64]], at: usize) -> Str
     let (lo, hi) = (*lasts.iter().min().unwrap(), *lasts.iter().max().unwrap());
     let last = if lo == hi { lo.to_string() } else { format!("{lo}–{hi}") };
     format!(
-        "| {dataset} | {method} | {n} | {} | {} | {} | {} | {last} |",
+        "| {dataset} | {method} | {n} | {} | {} | {} | {} | {} | {last} |",
         at as u64 * EVERY,
         cell(&finals),
         cell(&aucs),
+        if at > on { cell(&after) } else { "–".into() },
         reach.join(" | ")
     )
 }
