@@ -64,6 +64,13 @@ impl RunLog {
         Ok(Self { dir: dir.to_path_buf(), tensorboard, tensorboard_raw, _lock: lock })
     }
 
+    /// The return of the last row of `eval.csv` (`None` before the first evaluation): what a
+    /// resumed run's progress line shows until it evaluates again.
+    pub fn last_eval_return(&self) -> Option<f64> {
+        let text = std::fs::read_to_string(self.dir.join(EVAL_FILE)).ok()?;
+        text.lines().skip(1).last()?.split(',').nth(2)?.parse().ok()
+    }
+
     fn append(&self, file: &str, text: &str) -> Result<(), CheckpointError> {
         let path = self.dir.join(file);
         let err = io_err(&path);
@@ -120,4 +127,25 @@ impl RunLog {
 fn eval_header() -> String {
     let tasks: Vec<String> = KitchenTask::ALL.iter().map(|t| t.name().replace(' ', "_")).collect();
     format!("env_step,skill_step,return,{}", tasks.join(","))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_resumed_log_knows_the_last_kept_evaluation() {
+        let dir = tempfile::tempdir().unwrap();
+        let lock = || DirLock::acquire(dir.path(), "the test run").unwrap();
+        let fresh = RunLog::open(dir.path(), 0, lock()).unwrap();
+        assert_eq!(fresh.last_eval_return(), None, "a fresh run has not evaluated");
+        drop(fresh);
+        // Evaluations at skill steps 1, 1251 and 2501; the checkpoint is at 2000, so the last
+        // row is dropped and 1251's is the one a resume shows.
+        let pad = ",".repeat(KitchenTask::ALL.len());
+        let rows = format!("{}\n0,1,0.1{pad}\n5000,1251,0.7{pad}\n10000,2501,1.2{pad}\n", eval_header());
+        std::fs::write(dir.path().join(EVAL_FILE), rows).unwrap();
+        let resumed = RunLog::open(dir.path(), 2000, lock()).unwrap();
+        assert_eq!(resumed.last_eval_return(), Some(0.7));
+    }
 }

@@ -94,7 +94,7 @@ pub fn train(
 ) -> Result<Finish, TrainError> {
     let ckpt_dir = run_dir.join(CHECKPOINT_DIR);
     let mut last_checkpoint = run.counters().skill_step;
-    let mut last_eval_return = None;
+    let mut last_eval_return = log.last_eval_return();
     let log_every = run.config().log_every;
     // Wall time of each part summed over the log window, and the window's start.
     let mut perf = std::collections::BTreeMap::<String, f64>::new();
