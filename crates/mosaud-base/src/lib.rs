@@ -2,7 +2,7 @@
 //!
 //! What every mosaud crate shares that needs no tensors: the [`Env`] contract and its
 //! value types, the error types, seeding and the one RNG, config loading (with `extends`
-//! inheritance and resume checks), atomic file writes, one-writer folder locks, SHA-256 hashing, metrics maps and the
+//! inheritance and resume checks), atomic file writes, one-writer folder locks, the interval of plain progress lines, SHA-256 hashing, metrics maps and the
 //! kitchen's dimensions. It links neither libtorch nor MuJoCo, so the environment, data and
 //! scripted crates build and test without them, and `xtask` can use it before set-up.
 //!
@@ -18,6 +18,7 @@ pub mod error;
 pub mod hash;
 pub mod kitchen_dims;
 pub mod metrics;
+pub mod progress_interval;
 pub mod rng;
 pub mod seed;
 pub mod torch_version;

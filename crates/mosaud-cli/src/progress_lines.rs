@@ -1,18 +1,14 @@
 //! Plain progress lines for long commands whose stderr is not a terminal (a log file under
 //! `nohup`, a grid step's log), where the progress bar draws nothing: one line on stderr every
-//! `MOSAUD_PROGRESS_EVERY_S` seconds (default 60; 0: at every update), with the position, the
-//! rate since the command started and the time left at that rate.
+//! `MOSAUD_PROGRESS_EVERY_S` seconds ([`LineInterval`]), with the position, the rate since the
+//! command started and the time left at that rate.
 
-use std::io::IsTerminal;
+use mosaud_base::progress_interval::LineInterval;
 use std::time::{Duration, Instant};
-
-/// The environment variable that sets the interval, in seconds.
-pub const EVERY_VAR: &str = "MOSAUD_PROGRESS_EVERY_S";
 
 pub struct ProgressLines {
     /// `None`: stderr is a terminal (the bar shows progress there).
-    every: Option<Duration>,
-    last: Option<Instant>,
+    every: Option<LineInterval>,
     started: (Instant, u64),
     total: u64,
     unit: &'static str,
@@ -21,22 +17,16 @@ pub struct ProgressLines {
 impl ProgressLines {
     /// For a command at `at` of `total` `unit`s (e.g. "env steps").
     pub fn new(total: u64, at: u64, unit: &'static str) -> Self {
-        let every = (!std::io::stderr().is_terminal()).then(|| {
-            let secs = std::env::var(EVERY_VAR).ok().and_then(|v| v.trim().parse::<f64>().ok()).unwrap_or(60.0);
-            Duration::from_secs_f64(secs.max(0.0))
-        });
-        Self { every, last: None, started: (Instant::now(), at), total, unit }
+        Self { every: LineInterval::for_stderr(), started: (Instant::now(), at), total, unit }
     }
 
     /// Prints a line if the interval has passed since the last one (or the first update came);
     /// `detail` adds to it (e.g. the last evaluation).
     pub fn update(&mut self, pos: u64, detail: impl FnOnce() -> String) {
-        let Some(every) = self.every else { return };
         let now = Instant::now();
-        if self.last.is_some_and(|t| now.duration_since(t) < every) {
+        if !self.every.as_mut().is_some_and(|e| e.due(now)) {
             return;
         }
-        self.last = Some(now);
         eprintln!("{}", self.line(pos, now.duration_since(self.started.0), &detail()));
     }
 
@@ -61,13 +51,7 @@ mod tests {
 
     #[test]
     fn a_line_has_the_position_rate_and_time_left() {
-        let p = ProgressLines {
-            every: None,
-            last: None,
-            started: (Instant::now(), 1_000),
-            total: 61_000,
-            unit: "env steps",
-        };
+        let p = ProgressLines { every: None, started: (Instant::now(), 1_000), total: 61_000, unit: "env steps" };
         let line = p.line(7_000, Duration::from_secs(600), "last eval return 0.50");
         assert_eq!(line, "7000/61000 env steps (11 %), 10.0 env steps/s, ETA 1:30:00, last eval return 0.50");
         assert_eq!(clock(59.6), "0:01:00");

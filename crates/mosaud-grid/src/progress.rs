@@ -1,8 +1,12 @@
 //! The scheduler's progress line on stderr (indicatif): steps done / running / left, the
 //! online runs' env steps with each running run's position, and an ETA of the online runs
-//! from the env-step rate of this invocation so far.
+//! from the env-step rate of this invocation so far. Where stderr is not a terminal (a grid
+//! run under `nohup` into a log file), the bar draws nothing, so the same text goes out as a
+//! plain line every `MOSAUD_PROGRESS_EVERY_S` seconds ([`LineInterval`], as for `mosaud`'s
+//! own progress lines).
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use mosaud_base::progress_interval::LineInterval;
 use std::time::{Duration, Instant};
 
 /// Counts and positions shown on one redraw.
@@ -47,10 +51,13 @@ pub struct ProgressLine {
     start: Instant,
     /// Env steps when this invocation started (set at the first snapshot).
     first_env_steps: Option<u64>,
+    /// `Some` when the bar is wanted but stderr is no terminal.
+    plain: Option<LineInterval>,
 }
 
 impl ProgressLine {
-    /// A bar over `steps` steps, drawn to stderr when `visible` (and stderr is a terminal).
+    /// A bar over `steps` steps, drawn to stderr when `visible` (and stderr is a terminal;
+    /// otherwise, when `visible`, plain lines).
     pub fn new(steps: usize, visible: bool) -> Self {
         let target = if visible { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() };
         let bar = ProgressBar::with_draw_target(Some(steps as u64), target);
@@ -59,14 +66,19 @@ impl ProgressLine {
                 .expect("static template"),
         );
         bar.enable_steady_tick(Duration::from_millis(500));
-        Self { bar, start: Instant::now(), first_env_steps: None }
+        let plain = LineInterval::for_stderr().filter(|_| visible);
+        Self { bar, start: Instant::now(), first_env_steps: None, plain }
     }
 
     /// Redraws with `s`.
     pub fn update(&mut self, s: &Snapshot) {
         let from = *self.first_env_steps.get_or_insert(s.env_steps);
+        let message = self.message(s, from);
+        if self.plain.as_mut().is_some_and(|p| p.due(Instant::now())) {
+            eprintln!("{}/{} steps done, {message}", s.done, self.bar.length().unwrap_or(0));
+        }
         self.bar.set_position(s.done as u64);
-        self.bar.set_message(self.message(s, from));
+        self.bar.set_message(message);
     }
 
     fn message(&self, s: &Snapshot, from: u64) -> String {
