@@ -21,7 +21,8 @@ Where a seed is still running and the others are ahead, the line is thin.
 
 The table (printed, and written as <stem>.md) gives per dataset and method the seeds found, the
 return and the area under the curve at the dataset's common env step (the last step all its runs
-have reached), the env steps to 1 / 2 / 3 tasks, and the last env step reached; below it the runs
+have reached), the same area from the planner's switch-on step only (every method alike), the env
+steps to 1 / 2 / 3 tasks, and the last env step reached; below it the runs
 that are missing (expected from DIR/manifest.json, or seeds found for another method or dataset)
 and those not finished.
 
