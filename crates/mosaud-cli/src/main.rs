@@ -5,6 +5,7 @@ mod data;
 mod doctor;
 mod dynamics;
 mod dynamics_report;
+mod eval;
 mod figure;
 mod plan;
 mod pretrain;
@@ -15,6 +16,7 @@ mod skills;
 mod stop_signals;
 mod subnormal_mode;
 mod train;
+mod trained_run;
 
 use clap::{Parser, Subcommand};
 use tracing_subscriber::EnvFilter;
@@ -45,6 +47,10 @@ enum Command {
     /// Report the linked libtorch and MuJoCo, threads, CUDA and the kitchen model (used by
     /// `cargo xtask doctor`).
     Doctor(doctor::DoctorArgs),
+    /// Evaluate a trained run's latest checkpoint outside its schedule: the actor, the planner
+    /// (MoSAUD runs) or both on the same episode seeds, as a markdown table with the paired
+    /// difference; writes nothing into the run.
+    Eval(eval::EvalArgs),
     /// The paper's Figure 1 from a results grid (`cargo xtask reproduce-figure1 --out DIR`): one
     /// panel per dataset, per method the mean eval return over seeds with a shaded 95% bootstrap
     /// interval and the planner's switch-on step, as PNG and SVG, and its markdown table.
@@ -86,6 +92,7 @@ fn main() {
         Command::Data(args) => data::run(&args),
         Command::Doctor(args) => doctor::run(&args),
         Command::Dynamics(args) => dynamics::run(&args),
+        Command::Eval(args) => eval::run(&args),
         Command::Figure(args) => figure::run(&args),
         Command::Plan(args) => plan::run(&args),
         Command::Pretrain(args) => pretrain::run(&args),

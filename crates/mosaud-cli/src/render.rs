@@ -5,7 +5,6 @@
 
 use anyhow::{Context, Result, bail};
 use mosaud_data::Dataset;
-use mosaud_online::{OnlineRun, RunInputs, RunMeta};
 use mosaud_render::{RenderOptions, Shot, VideoSummary, shots_from_states, thin, write_video};
 use mosaud_skill_replay::{ActionSource, ReplayOptions, replay_skills};
 use std::path::{Path, PathBuf};
@@ -202,37 +201,7 @@ fn replay(a: &ReplayArgs) -> Result<()> {
 
 fn agent(a: &AgentArgs) -> Result<()> {
     anyhow::ensure!(a.episodes >= 1, "--episodes must be at least 1");
-    let config = a.run.join("config.toml");
-    let cfg = mosaud_config::MosaudConfig::load(&config)?.with_component_precisions();
-    let ckpt = a.run.join(mosaud_online::train::CHECKPOINT_DIR);
-    let meta_path = ckpt.join(mosaud_online::checkpoint::META_FILE);
-    let bytes =
-        std::fs::read(&meta_path).with_context(|| format!("{} (is --run a trained run?)", meta_path.display()))?;
-    let meta: RunMeta = serde_json::from_slice(&bytes).with_context(|| meta_path.display().to_string())?;
-    if let Some(k) = a.step.filter(|&k| k != meta.env_step) {
-        bail!("--step {k}: {} keeps its latest checkpoint only, at env step {}", a.run.display(), meta.env_step);
-    }
-    // Everything the run was made of must be there already: rendering trains nothing.
-    let skills_dir = cfg.pretrain.out_dir.join(mosaud_skills::trainer::CHECKPOINT_DIR);
-    let pretrained = mosaud_skills::checkpoint::read_meta(&skills_dir)?.map_or(0, |m| m.step);
-    if pretrained < cfg.pretrain.steps || !cfg.pretrain.dataset.exists() {
-        bail!(
-            "the run's skill checkpoint {} or dataset {} is missing",
-            skills_dir.display(),
-            cfg.pretrain.dataset.display()
-        );
-    }
-    let planner = mosaud_config::build_planner(&cfg)?;
-    if planner.is_some() && cfg.dynamics.offline && !crate::dynamics::dynamics_dir(&cfg).exists() {
-        bail!("the run's dynamics checkpoint {} is missing", crate::dynamics::dynamics_dir(&cfg).display());
-    }
-    let prepared = crate::train::prepare_skills(&cfg, &config.display().to_string(), None)?;
-    let planning = crate::train::planning(&cfg, planner, &prepared)?;
-    let crate::train::PreparedSkills { vae, provenance, offline, .. } = prepared;
-    let model = mosaud_env::load_shared_model().context("loading the kitchen model (run `cargo xtask setup`)")?;
-    let (online, env, sac, explore) = (cfg.online.clone(), cfg.env.clone(), cfg.sac.clone(), cfg.explore.clone());
-    let mut run = OnlineRun::new(RunInputs { online, env, sac, explore, vae, offline, model, planning })?;
-    run.resume(&ckpt, &provenance)?.context("the run has no checkpoint")?;
+    let (mut run, meta) = crate::trained_run::load(&a.run, a.step, None)?;
     let mut episodes = run.record_evaluation(meta.env_step, a.episodes, Some(a.planner))?;
     for e in &episodes {
         let done: Vec<String> = e

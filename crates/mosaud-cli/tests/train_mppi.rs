@@ -79,6 +79,31 @@ fn a_smoke_run_planned_by_mppi_runs_to_the_end() {
     let out = run_to_end(&train_args(root, &[]));
     assert!(out.contains("resuming") && out.contains("finished"), "{out}");
 
+    // `mosaud eval`: the actor and the planner on the same two episode seeds, read-only and
+    // deterministic (each planned episode seeds torch from its own seed).
+    let before = read(run.join("metrics.csv"));
+    let table_file = root.join("eval.md");
+    let eval = |out: Option<&Path>| {
+        let mut c = mosaud();
+        c.args(["eval", "--run", run.to_str().unwrap(), "--policy", "both", "--episodes", "2", "--threads", "1"]);
+        if let Some(p) = out {
+            c.arg("--out").arg(p);
+        }
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let table = eval(Some(&table_file));
+    assert_eq!(read(table_file), table, "--out holds the printed table");
+    for row in ["| actor | 2 | ", "| planner | 2 | ", "planner − actor, paired over the same 2 episode seeds"] {
+        assert!(table.contains(row), "{row:?} missing:\n{table}");
+    }
+    assert!(table.contains("evaluation round 2's seeds"), "the checkpoint's round (env step 1200):\n{table}");
+    assert_eq!(eval(None), table, "the same weights and seeds give the same episodes");
+    assert_eq!(read(run.join("metrics.csv")), before, "eval writes nothing into the run");
+    let zero = mosaud().args(["eval", "--run", run.to_str().unwrap(), "--episodes", "0"]).output().unwrap();
+    assert!(!zero.status.success() && String::from_utf8_lossy(&zero.stderr).contains("--episodes"));
+
     // Other MPPI settings on the same folder are refused by key.
     let out = mosaud().args(train_args(root, &["--set", "planner.mppi.horizon=3"])).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);

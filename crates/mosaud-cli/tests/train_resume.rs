@@ -169,6 +169,11 @@ fn a_killed_and_resumed_smoke_run_equals_an_uninterrupted_one() {
     let out = run_to_end(&args);
     assert!(out.contains("resuming") && out.contains("finished"), "{out}");
 
+    // A SUPE run has no planner to evaluate: refused, saying what to do instead.
+    let out = mosaud().args(["eval", "--run", a.to_str().unwrap(), "--policy", "planner"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("no planner") && err.contains("actor"), "{err}");
+
     // The no-learning baseline: prior skills throughout, evaluated, with no update at all.
     run_to_end(&train_args(root, "prior", &["--set", "online.policy=prior"]));
     let prior = root.join("prior");

@@ -10,7 +10,8 @@
 //! - [`replay`]: the online replay buffer of skill transitions.
 //! - [`batches`]: sampling and interleaving the offline and online halves of a SAC round.
 //! - [`eval`]: the evaluation protocol of §12; [`eval_planner`]: the same with the planner
-//!   picking the skills (`online.eval_policy = "planner"`).
+//!   picking the skills (`online.eval_policy = "planner"`); [`eval_trained`]: either, on a
+//!   trained run's weights outside its schedule (`mosaud eval`).
 //! - [`run`]: [`OnlineRun`], the state and one skill step ([`OnlineRun::skill_step`]).
 //! - [`checkpoint`]: checkpoints between episodes and exact resume.
 //! - [`log`]: `metrics.csv` and `eval.csv`.
@@ -23,6 +24,7 @@ pub mod config;
 pub mod diagnostics;
 pub mod eval;
 pub mod eval_planner;
+pub mod eval_trained;
 pub mod log;
 pub mod planning;
 pub mod presets;

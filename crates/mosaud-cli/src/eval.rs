@@ -1,0 +1,140 @@
+//! `mosaud eval`: a trained run's latest weights evaluated outside its schedule, with the actor,
+//! the planner (MoSAUD runs) or both on the same episode seeds, as a markdown table. Parses the
+//! flags and formats; the episodes are `mosaud-online`'s.
+
+use anyhow::{Result, bail};
+use mosaud_online::eval::{EvalOutcome, eval_seeds};
+use mosaud_online::{EvalPolicy, OnlineRun};
+use std::path::PathBuf;
+
+const EXAMPLES: &str = "\
+Examples:
+  # a MoSAUD run of the Figure 1 grid: actor against planner on the same 20 episodes
+  mosaud eval --run results/figure1/kitchen-complete/mosaud-seed1 --policy both --episodes 20
+
+  # the actor of a SUPE run, with the table also in a file
+  mosaud eval --run runs/kitchen-mixed/online --episodes 50 --out eval-mixed.md";
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Which {
+    /// The SAC actor's tanh(mean), as the training evaluations (the reference's protocol).
+    Actor,
+    /// The run's planner picks every skill (a MoSAUD run: `online.planner` other than none).
+    Planner,
+    /// The actor, then the planner on the same seeds, with their paired difference.
+    Both,
+}
+
+/// `mosaud eval`: what it evaluates and how many episodes.
+#[derive(clap::Args)]
+#[command(after_help = EXAMPLES)]
+pub struct EvalArgs {
+    /// Run folder of `mosaud train` (holding `config.toml` and `checkpoint/`); its latest
+    /// checkpoint is evaluated, and nothing in the folder is written.
+    #[arg(long)]
+    run: PathBuf,
+    /// Who picks the skills.
+    #[arg(long, value_enum, default_value = "actor")]
+    policy: Which,
+    /// Episodes (each with its own seed; the env, decoder and planner noise of an episode
+    /// depend only on its seed and the weights).
+    #[arg(long, default_value_t = 20)]
+    episodes: usize,
+    /// Which evaluation's episode seeds: the run's evaluation round R has the seeds its
+    /// training evaluation at env step R × online.eval_interval used (their first
+    /// online.eval_episodes). Default: the round of the checkpoint's env step.
+    #[arg(long, value_name = "R")]
+    round: Option<u64>,
+    /// Torch threads (default: the run's online.threads).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Also write the table to this markdown file (atomically).
+    #[arg(long, value_name = "FILE.md")]
+    out: Option<PathBuf>,
+}
+
+pub fn run(args: &EvalArgs) -> Result<()> {
+    if args.episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let (mut run, meta) = crate::trained_run::load(&args.run, None, args.threads)?;
+    let cfg = run.config().clone();
+    let round = args.round.unwrap_or(meta.env_step / cfg.eval_interval.max(1));
+    let seeds = eval_seeds(cfg.seed, round, args.episodes);
+    let policies: &[EvalPolicy] = match args.policy {
+        Which::Actor => &[EvalPolicy::Actor],
+        Which::Planner => &[EvalPolicy::Planner],
+        Which::Both => &[EvalPolicy::Actor, EvalPolicy::Planner],
+    };
+    let mut rows = Vec::new();
+    for &policy in policies {
+        rows.push((policy, evaluate(&mut run, &seeds, policy)?));
+    }
+    let table = table(&args.run.display().to_string(), meta.env_step, round, &rows);
+    print!("{table}");
+    if let Some(path) = &args.out {
+        mosaud_base::atomic::atomic_write(path, table.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// One policy's episodes, with progress lines for the planner's (minutes at the cpu preset).
+fn evaluate(run: &mut OnlineRun, seeds: &[u64], policy: EvalPolicy) -> Result<EvalOutcome> {
+    let mut lines = crate::progress_lines::ProgressLines::new(seeds.len() as u64, 0, "episodes");
+    let bar = indicatif::ProgressBar::new(seeds.len() as u64).with_message(format!("{policy:?} episodes"));
+    let outcome = run.evaluate_seeds(seeds, policy, &mut |k| {
+        bar.set_position(k as u64);
+        lines.update(k as u64, || format!("{policy:?}"));
+    })?;
+    bar.finish_and_clear();
+    Ok(outcome)
+}
+
+/// Mean and standard error of the mean (n − 1 in the variance; 0 for one value).
+fn mean_se(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len().max(1) as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    let var = if xs.len() > 1 { xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+    (mean, (var / n).sqrt())
+}
+
+/// The markdown table: a row per policy (return mean ± s.e., each target task's rate), then,
+/// with two policies, their paired difference over the same seeds.
+fn table(run: &str, env_step: u64, round: u64, rows: &[(EvalPolicy, EvalOutcome)]) -> String {
+    let tasks: Vec<String> = rows[0].1.task_rates.iter().map(|(t, _)| t.name().to_string()).collect();
+    let n = rows[0].1.episodes.len();
+    let mut s = format!(
+        "{run} at env step {env_step}: {n} episodes (evaluation round {round}'s seeds); return = tasks \
+         completed, mean ± standard error over the episodes; per task the fraction of episodes completing it.\n\n\
+         | policy | episodes | return | {} |\n|---|---:|---:|{}\n",
+        tasks.join(" | "),
+        "---:|".repeat(tasks.len())
+    );
+    let returns = |o: &EvalOutcome| o.episodes.iter().map(|e| e.episode_return).collect::<Vec<f64>>();
+    for (policy, o) in rows {
+        let (m, se) = mean_se(&returns(o));
+        let rates: Vec<String> = o.task_rates.iter().map(|(_, r)| format!("{r:.2}")).collect();
+        let name = format!("{policy:?}").to_lowercase();
+        s.push_str(&format!("| {name} | {} | {m:.2} ± {se:.2} | {} |\n", o.episodes.len(), rates.join(" | ")));
+    }
+    if let [(_, a), (_, b)] = rows {
+        let diffs: Vec<f64> = returns(b).iter().zip(returns(a)).map(|(p, q)| p - q).collect();
+        let (m, se) = mean_se(&diffs);
+        s.push_str(&format!("\nplanner − actor, paired over the same {n} episode seeds: {m:+.2} ± {se:.2} tasks\n"));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_standard_error_uses_n_minus_1() {
+        let (m, se) = mean_se(&[1.0, 2.0, 3.0, 2.0]);
+        // Sample variance 2/3, over 4 values: s.e. = sqrt(1/6).
+        assert_eq!(m, 2.0);
+        assert!((se - (1.0f64 / 6.0).sqrt()).abs() < 1e-12);
+        assert_eq!(mean_se(&[3.0]), (3.0, 0.0));
+    }
+}
