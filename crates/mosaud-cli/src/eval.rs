@@ -80,14 +80,22 @@ pub fn run(args: &EvalArgs) -> Result<()> {
 
 /// One policy's episodes, with progress lines for the planner's (minutes at the cpu preset).
 fn evaluate(run: &mut OnlineRun, seeds: &[u64], policy: EvalPolicy) -> Result<EvalOutcome> {
+    let name = policy_name(policy);
     let mut lines = crate::progress_lines::ProgressLines::new(seeds.len() as u64, 0, "episodes");
-    let bar = indicatif::ProgressBar::new(seeds.len() as u64).with_message(format!("{policy:?} episodes"));
+    let bar = indicatif::ProgressBar::new(seeds.len() as u64).with_message(format!("{name} episodes"));
     let outcome = run.evaluate_seeds(seeds, policy, &mut |k| {
         bar.set_position(k as u64);
-        lines.update(k as u64, || format!("{policy:?}"));
+        lines.update(k as u64, || name.to_string());
     })?;
     bar.finish_and_clear();
     Ok(outcome)
+}
+
+fn policy_name(p: EvalPolicy) -> &'static str {
+    match p {
+        EvalPolicy::Actor => "actor",
+        EvalPolicy::Planner => "planner",
+    }
 }
 
 /// Mean and standard error of the mean (n − 1 in the variance; 0 for one value).
@@ -114,8 +122,12 @@ fn table(run: &str, env_step: u64, round: u64, rows: &[(EvalPolicy, EvalOutcome)
     for (policy, o) in rows {
         let (m, se) = mean_se(&returns(o));
         let rates: Vec<String> = o.task_rates.iter().map(|(_, r)| format!("{r:.2}")).collect();
-        let name = format!("{policy:?}").to_lowercase();
-        s.push_str(&format!("| {name} | {} | {m:.2} ± {se:.2} | {} |\n", o.episodes.len(), rates.join(" | ")));
+        s.push_str(&format!(
+            "| {} | {} | {m:.2} ± {se:.2} | {} |\n",
+            policy_name(*policy),
+            o.episodes.len(),
+            rates.join(" | ")
+        ));
     }
     if let [(_, a), (_, b)] = rows {
         let diffs: Vec<f64> = returns(b).iter().zip(returns(a)).map(|(p, q)| p - q).collect();

@@ -35,7 +35,13 @@ impl ProgressLines {
         let rate = done as f64 / elapsed.as_secs_f64().max(1e-9);
         let eta = if rate > 0.0 { clock((self.total.saturating_sub(pos)) as f64 / rate) } else { "–".into() };
         let pct = 100.0 * pos.min(total) as f64 / total as f64;
-        format!("{pos}/{} {} ({pct:.0} %), {rate:.1} {}/s, ETA {eta}, {detail}", self.total, self.unit, self.unit)
+        // Slow work (planned evaluation episodes) reads better as time per unit.
+        let speed = if rate > 0.0 && rate < 1.0 {
+            format!("{:.1} s per {}", 1.0 / rate, self.unit.strip_suffix('s').unwrap_or(self.unit))
+        } else {
+            format!("{rate:.1} {}/s", self.unit)
+        };
+        format!("{pos}/{} {} ({pct:.0} %), {speed}, ETA {eta}, {detail}", self.total, self.unit)
     }
 }
 
@@ -55,6 +61,11 @@ mod tests {
         let line = p.line(7_000, Duration::from_secs(600), "last eval return 0.50");
         assert_eq!(line, "7000/61000 env steps (11 %), 10.0 env steps/s, ETA 1:30:00, last eval return 0.50");
         assert_eq!(clock(59.6), "0:01:00");
+        let slow = ProgressLines { every: None, started: (Instant::now(), 0), total: 20, unit: "episodes" };
+        assert_eq!(
+            slow.line(4, Duration::from_secs(100), "planner"),
+            "4/20 episodes (20 %), 25.0 s per episode, ETA 0:06:40, planner"
+        );
         let stalled = p.line(1_000, Duration::from_secs(5), "");
         assert!(stalled.contains("ETA –"), "{stalled}");
     }
