@@ -37,10 +37,13 @@ pub fn load(run_dir: &Path, step: Option<u64>, threads: Option<usize>) -> Result
         );
     }
     let planner = mosaud_config::build_planner(&cfg)?;
-    if planner.is_some() && cfg.dynamics.offline && !crate::dynamics::dynamics_dir(&cfg).exists() {
-        bail!("the run's dynamics checkpoint {} is missing", crate::dynamics::dynamics_dir(&cfg).display());
-    }
     let prepared = crate::train::prepare_skills(&cfg, &config.display().to_string(), None)?;
+    // D's offline checkpoint must be complete too, or `planning` would pretrain it.
+    let d_dir = crate::dynamics::dynamics_dir(&cfg);
+    if planner.is_some() && cfg.dynamics.offline {
+        mosaud_dynamics::read_meta(&d_dir, &prepared.provenance.skills_weights_sha256)
+            .with_context(|| format!("the run's offline dynamics checkpoint {}", d_dir.display()))?;
+    }
     let planning = crate::train::planning(&cfg, planner, &prepared)?;
     let crate::train::PreparedSkills { vae, provenance, offline, .. } = prepared;
     let model = mosaud_env::load_shared_model().context("loading the kitchen model (run `cargo xtask setup`)")?;
