@@ -7,7 +7,7 @@ use crate::config::EvalPolicy;
 use crate::eval::{EvalOutcome, EvalSetup, evaluate_policy};
 use crate::eval_planner::{evaluate_planner, reseed_after_eval};
 use crate::run::OnlineRun;
-use mosaud_core::{EnvError, PlanningModels};
+use mosaud_core::EnvError;
 
 impl OnlineRun {
     /// Evaluates the current weights on `seeds` (results in seed order, `round` left 0) with
@@ -39,12 +39,7 @@ impl OnlineRun {
             let threads = self.cfg.eval_threads;
             return evaluate_policy(&self.model, &self.env_config, &self.agent.actor_copy(), &self.vae, seeds, threads);
         };
-        let models = PlanningModels {
-            dynamics: p.dynamics.as_ref(),
-            reward: &self.explore,
-            policy: &self.agent,
-            value: &self.agent,
-        };
+        let models = crate::planning::planning_models(p.dynamics.as_ref(), &self.explore, &self.agent);
         let obs_dim = self.agent.config().obs_dim;
         let (mut episodes, mut decisions) = (Vec::with_capacity(seeds.len()), Vec::with_capacity(seeds.len()));
         for (k, seed) in seeds.iter().enumerate() {

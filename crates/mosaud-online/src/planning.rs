@@ -3,7 +3,9 @@
 //! caller (the CLI, through `mosaud_config::planners`) resolves `online.planner` to one.
 
 use mosaud_core::state::Checkpointable;
-use mosaud_core::{Planner, SkillDynamics};
+use mosaud_core::{Planner, PlanningModels, SkillDynamics};
+use mosaud_explore::Explore;
+use mosaud_sac::SacAgent;
 
 /// A planner whose state (e.g. a warm start) goes into the run's checkpoint.
 pub trait CheckpointedPlanner: Planner + Checkpointable {}
@@ -27,4 +29,14 @@ pub struct Planning {
     /// The keys of `settings` (dotted, e.g. `dynamics.precision`) that a resume may change;
     /// the rest must equal the checkpoint's.
     pub settings_may_change: Vec<String>,
+}
+
+/// What a plan call reads: the run's D, its optimistic reward (r̂ and the RND bonus), and the
+/// SAC agent as both the policy and the value function.
+pub(crate) fn planning_models<'a>(
+    dynamics: &'a dyn CheckpointedDynamics,
+    explore: &'a Explore,
+    agent: &'a SacAgent,
+) -> PlanningModels<'a> {
+    PlanningModels { dynamics, reward: explore, policy: agent, value: agent }
 }

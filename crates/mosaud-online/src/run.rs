@@ -9,7 +9,7 @@ use crate::replay::ReplayBuffer;
 use mosaud_base::seed::derive_seed;
 use mosaud_core::tanh_space::from_tanh;
 use mosaud_core::torch_setup::seed_torch;
-use mosaud_core::{Env, EnvError, Metrics, NoveltyBonus, PlanningModels, SkillBatch, SkillModel, SkillPolicy};
+use mosaud_core::{Env, EnvError, Metrics, NoveltyBonus, SkillBatch, SkillModel, SkillPolicy};
 use mosaud_env::{KitchenConfig, KitchenEnv, RewardMode, execute_skill};
 use mosaud_explore::{Explore, ExploreConfig};
 use mosaud_sac::{SacAgent, SacConfig};
@@ -190,12 +190,7 @@ impl OnlineRun {
         let planning_now = learning && self.planning.is_some() && i >= c.planner_start;
         let skill = match &mut self.planning {
             Some(p) if planning_now => {
-                let models = PlanningModels {
-                    dynamics: p.dynamics.as_ref(),
-                    reward: &self.explore,
-                    policy: &self.agent,
-                    value: &self.agent,
-                };
+                let models = crate::planning::planning_models(p.dynamics.as_ref(), &self.explore, &self.agent);
                 let plan = p.planner.plan(&s.squeeze_dim(0), &models);
                 report.training.extend(plan.metrics);
                 plan.skill.unsqueeze(0)
@@ -274,12 +269,7 @@ impl OnlineRun {
         let with_planner = c.eval_policy == EvalPolicy::Planner && c.policy.learns() && i >= c.planner_start;
         let mut outcome = match &mut self.planning {
             Some(p) if with_planner => {
-                let models = PlanningModels {
-                    dynamics: p.dynamics.as_ref(),
-                    reward: &self.explore,
-                    policy: &self.agent,
-                    value: &self.agent,
-                };
+                let models = crate::planning::planning_models(p.dynamics.as_ref(), &self.explore, &self.agent);
                 let obs_dim = self.agent.config().obs_dim;
                 let (model, env) = (&self.model, &self.env_config);
                 let o = evaluate_planner(model, env, p.planner.as_mut(), &models, obs_dim, &self.vae, &seeds)?;

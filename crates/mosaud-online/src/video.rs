@@ -129,12 +129,7 @@ impl OnlineRun {
         let mut out = Vec::with_capacity(seeds.len());
         match &mut self.planning {
             Some(p) if with_planner && c.policy.learns() => {
-                let models = PlanningModels {
-                    dynamics: p.dynamics.as_ref(),
-                    reward: &self.explore,
-                    policy: &self.agent,
-                    value: &self.agent,
-                };
+                let models = crate::planning::planning_models(p.dynamics.as_ref(), &self.explore, &self.agent);
                 let obs_dim = self.agent.config().obs_dim;
                 for &seed in &seeds {
                     let (model, env) = (&self.model, &self.env_config);
