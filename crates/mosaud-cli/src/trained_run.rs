@@ -1,7 +1,8 @@
 //! Loading a trained run for a look at it (`mosaud render agent`, `mosaud eval`): its resolved
 //! `config.toml` and latest checkpoint, with the skills, dataset and dynamics it was trained
-//! with. Nothing is trained or written, and the run folder's lock is not taken, so a finished
-//! run can be looked at while other runs train.
+//! with. Nothing is trained, the run folder is not written and its lock is not taken, so a
+//! finished run can be looked at while other runs train (the skills' label cache beside the
+//! skill checkpoint is written if it is missing, as `mosaud train` would).
 
 use anyhow::{Context, Result, bail};
 use mosaud_online::{OnlineRun, RunInputs, RunMeta};
