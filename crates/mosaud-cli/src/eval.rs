@@ -66,6 +66,13 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         Which::Planner => &[EvalPolicy::Planner],
         Which::Both => &[EvalPolicy::Actor, EvalPolicy::Planner],
     };
+    // Before any episode: `both` on a SUPE run would otherwise fail after the actor's.
+    if policies.contains(&EvalPolicy::Planner) && cfg.planner == "none" {
+        bail!(
+            "{} is a SUPE run (`online.planner = \"none\"`): it has no planner; evaluate its actor (--policy actor)",
+            args.run.display()
+        );
+    }
     let mut rows = Vec::new();
     for &policy in policies {
         rows.push((policy, evaluate(&mut run, &seeds, policy)?));
