@@ -5,6 +5,7 @@
 use anyhow::{Result, bail};
 use mosaud_online::eval::{EvalOutcome, eval_seeds};
 use mosaud_online::{EvalPolicy, OnlineRun};
+use mosaud_plot::MeanStd;
 use std::path::PathBuf;
 
 const EXAMPLES: &str = "\
@@ -105,12 +106,10 @@ fn policy_name(p: EvalPolicy) -> &'static str {
     }
 }
 
-/// Mean and standard error of the mean (n − 1 in the variance; 0 for one value).
+/// Mean and standard error of the mean (the sample standard deviation over √n; 0 for one value).
 fn mean_se(xs: &[f64]) -> (f64, f64) {
-    let n = xs.len().max(1) as f64;
-    let mean = xs.iter().sum::<f64>() / n;
-    let var = if xs.len() > 1 { xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
-    (mean, (var / n).sqrt())
+    let Some(m) = MeanStd::of(xs) else { return (0.0, 0.0) };
+    (m.mean, m.std.map_or(0.0, |s| s / (m.n as f64).sqrt()))
 }
 
 /// The markdown table: a row per policy (return mean ± s.e., each target task's rate), then,
