@@ -13,6 +13,9 @@ Examples:
   # a MoSAUD run of the Figure 1 grid: actor against planner on the same 20 episodes
   mosaud eval --run results/figure1/kitchen-complete/mosaud-seed1 --policy both --episodes 20
 
+  # the planner with and without its output noise, beside the actor
+  mosaud eval --run results/figure1/kitchen-complete/mosaud-seed1 --policy actor,planner,planner-noise-free
+
   # the actor of a SUPE run, with the table also in a file
   mosaud eval --run runs/kitchen-mixed/online --episodes 50 --out eval-mixed.md";
 
@@ -20,9 +23,12 @@ Examples:
 pub enum Which {
     /// The SAC actor's tanh(mean), as the training evaluations (the reference's protocol).
     Actor,
-    /// The run's planner picks every skill (a MoSAUD run: `online.planner` other than none).
+    /// The run's planner picks every skill, its output noise included as in training (a
+    /// MoSAUD run: `online.planner` other than none).
     Planner,
-    /// The actor, then the planner on the same seeds, with their paired difference.
+    /// The planner's decision without its output noise (TD-MPC2's evaluation).
+    PlannerNoiseFree,
+    /// The actor, then the planner (`actor,planner`).
     Both,
 }
 
@@ -34,9 +40,10 @@ pub struct EvalArgs {
     /// checkpoint is evaluated, and nothing in the folder is written.
     #[arg(long)]
     run: PathBuf,
-    /// Who picks the skills.
-    #[arg(long, value_enum, default_value = "actor")]
-    policy: Which,
+    /// Who picks the skills; a comma-separated list plays each on the same episode seeds, and
+    /// the table adds every later row's paired difference against the first.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "actor")]
+    policy: Vec<Which>,
     /// Episodes (each with its own seed; the env, decoder and planner noise of an episode
     /// depend only on its seed and the weights).
     #[arg(long, default_value_t = 20)]
@@ -62,20 +69,16 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let cfg = run.config().clone();
     let round = args.round.unwrap_or(meta.env_step / cfg.eval_interval.max(1));
     let seeds = eval_seeds(cfg.seed, round, args.episodes);
-    let policies: &[EvalPolicy] = match args.policy {
-        Which::Actor => &[EvalPolicy::Actor],
-        Which::Planner => &[EvalPolicy::Planner],
-        Which::Both => &[EvalPolicy::Actor, EvalPolicy::Planner],
-    };
+    let policies = eval_policies(&args.policy);
     // Before any episode: `both` on a SUPE run would otherwise fail after the actor's.
-    if policies.contains(&EvalPolicy::Planner) && cfg.planner == "none" {
+    if policies.iter().any(|p| p.plan_output().is_some()) && cfg.planner == "none" {
         bail!(
             "{} is a SUPE run (`online.planner = \"none\"`): it has no planner; evaluate its actor (--policy actor)",
             args.run.display()
         );
     }
     let mut rows = Vec::new();
-    for &policy in policies {
+    for policy in policies {
         rows.push((policy, evaluate(&mut run, &seeds, policy)?));
     }
     let table = table(&args.run.display().to_string(), meta.env_step, round, &rows);
@@ -86,9 +89,28 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     Ok(())
 }
 
+/// `--policy`'s list with `both` expanded, each policy once, in the order first named.
+fn eval_policies(which: &[Which]) -> Vec<EvalPolicy> {
+    let mut out = Vec::new();
+    for w in which {
+        let expanded: &[EvalPolicy] = match w {
+            Which::Actor => &[EvalPolicy::Actor],
+            Which::Planner => &[EvalPolicy::Planner],
+            Which::PlannerNoiseFree => &[EvalPolicy::PlannerNoiseFree],
+            Which::Both => &[EvalPolicy::Actor, EvalPolicy::Planner],
+        };
+        for p in expanded {
+            if !out.contains(p) {
+                out.push(*p);
+            }
+        }
+    }
+    out
+}
+
 /// One policy's episodes, with progress lines for the planner's (minutes at the cpu preset).
 fn evaluate(run: &mut OnlineRun, seeds: &[u64], policy: EvalPolicy) -> Result<EvalOutcome> {
-    let name = policy_name(policy);
+    let name = policy.name();
     let mut lines = crate::progress_lines::ProgressLines::new(seeds.len() as u64, 0, "episodes");
     let bar = indicatif::ProgressBar::new(seeds.len() as u64).with_message(format!("{name} episodes"));
     let outcome = run.evaluate_seeds(seeds, policy, &mut |k| {
@@ -99,21 +121,14 @@ fn evaluate(run: &mut OnlineRun, seeds: &[u64], policy: EvalPolicy) -> Result<Ev
     Ok(outcome)
 }
 
-fn policy_name(p: EvalPolicy) -> &'static str {
-    match p {
-        EvalPolicy::Actor => "actor",
-        EvalPolicy::Planner => "planner",
-    }
-}
-
 /// Mean and standard error of the mean (the sample standard deviation over √n; 0 for one value).
 fn mean_se(xs: &[f64]) -> (f64, f64) {
     let Some(m) = MeanStd::of(xs) else { return (0.0, 0.0) };
     (m.mean, m.std.map_or(0.0, |s| s / (m.n as f64).sqrt()))
 }
 
-/// The markdown table: a row per policy (return mean ± s.e., each target task's rate), then,
-/// with two policies, their paired difference over the same seeds.
+/// The markdown table: a row per policy (return mean ± s.e., each target task's rate), then
+/// each later policy's paired difference against the first over the same seeds.
 fn table(run: &str, env_step: u64, round: u64, rows: &[(EvalPolicy, EvalOutcome)]) -> String {
     let tasks: Vec<String> = rows[0].1.task_rates.iter().map(|(t, _)| t.name().to_string()).collect();
     let n = rows[0].1.episodes.len();
@@ -130,15 +145,21 @@ fn table(run: &str, env_step: u64, round: u64, rows: &[(EvalPolicy, EvalOutcome)
         let rates: Vec<String> = o.task_rates.iter().map(|(_, r)| format!("{r:.2}")).collect();
         s.push_str(&format!(
             "| {} | {} | {m:.2} ± {se:.2} | {} |\n",
-            policy_name(*policy),
+            policy.name(),
             o.episodes.len(),
             rates.join(" | ")
         ));
     }
-    if let [(_, a), (_, b)] = rows {
-        let diffs: Vec<f64> = returns(b).iter().zip(returns(a)).map(|(p, q)| p - q).collect();
+    let (first, first_outcome) = &rows[0];
+    for (i, (policy, o)) in rows.iter().enumerate().skip(1) {
+        let diffs: Vec<f64> = returns(o).iter().zip(returns(first_outcome)).map(|(p, q)| p - q).collect();
         let (m, se) = mean_se(&diffs);
-        s.push_str(&format!("\nplanner − actor, paired over the same {n} episode seeds: {m:+.2} ± {se:.2} tasks\n"));
+        let gap = if i == 1 { "\n" } else { "" };
+        s.push_str(&format!(
+            "{gap}{} − {}, paired over the same {n} episode seeds: {m:+.2} ± {se:.2} tasks\n",
+            policy.name(),
+            first.name()
+        ));
     }
     s
 }
@@ -146,6 +167,16 @@ fn table(run: &str, env_step: u64, round: u64, rows: &[(EvalPolicy, EvalOutcome)
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn policies_expand_both_and_keep_the_first_mention() {
+        use Which::*;
+        assert_eq!(eval_policies(&[Both]), [EvalPolicy::Actor, EvalPolicy::Planner]);
+        assert_eq!(
+            eval_policies(&[PlannerNoiseFree, Both, Planner]),
+            [EvalPolicy::PlannerNoiseFree, EvalPolicy::Actor, EvalPolicy::Planner]
+        );
+    }
 
     #[test]
     fn the_standard_error_uses_n_minus_1() {

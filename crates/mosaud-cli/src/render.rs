@@ -5,6 +5,7 @@
 
 use anyhow::{Context, Result, bail};
 use mosaud_data::Dataset;
+use mosaud_online::EvalPolicy;
 use mosaud_render::{RenderOptions, Shot, VideoSummary, shots_from_states, thin, write_video};
 use mosaud_skill_replay::{ActionSource, ReplayOptions, replay_skills};
 use std::path::{Path, PathBuf};
@@ -202,7 +203,8 @@ fn replay(a: &ReplayArgs) -> Result<()> {
 fn agent(a: &AgentArgs) -> Result<()> {
     anyhow::ensure!(a.episodes >= 1, "--episodes must be at least 1");
     let (mut run, meta) = crate::trained_run::load(&a.run, a.step, None)?;
-    let mut episodes = run.record_evaluation(meta.env_step, a.episodes, Some(a.planner))?;
+    let policy = if a.planner { EvalPolicy::Planner } else { EvalPolicy::Actor };
+    let mut episodes = run.record_evaluation(meta.env_step, a.episodes, Some(policy))?;
     for e in &episodes {
         let done: Vec<String> = e
             .result

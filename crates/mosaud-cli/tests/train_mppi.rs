@@ -79,13 +79,15 @@ fn a_smoke_run_planned_by_mppi_runs_to_the_end() {
     let out = run_to_end(&train_args(root, &[]));
     assert!(out.contains("resuming") && out.contains("finished"), "{out}");
 
-    // `mosaud eval`: the actor and the planner on the same two episode seeds, read-only and
-    // deterministic (each planned episode seeds torch from its own seed).
+    // `mosaud eval`: the actor and the planner (with and without its output noise) on the
+    // same two episode seeds, read-only and deterministic (each planned episode seeds torch
+    // from its own seed).
     let before = read(run.join("metrics.csv"));
     let table_file = root.join("eval.md");
     let eval = |out: Option<&Path>| {
         let mut c = mosaud();
-        c.args(["eval", "--run", run.to_str().unwrap(), "--policy", "both", "--episodes", "2", "--threads", "1"]);
+        c.args(["eval", "--run", run.to_str().unwrap(), "--policy", "both,planner-noise-free", "--episodes", "2"]);
+        c.args(["--threads", "1"]);
         if let Some(p) = out {
             c.arg("--out").arg(p);
         }
@@ -95,7 +97,13 @@ fn a_smoke_run_planned_by_mppi_runs_to_the_end() {
     };
     let table = eval(Some(&table_file));
     assert_eq!(read(table_file), table, "--out holds the printed table");
-    for row in ["| actor | 2 | ", "| planner | 2 | ", "planner − actor, paired over the same 2 episode seeds"] {
+    for row in [
+        "| actor | 2 | ",
+        "| planner | 2 | ",
+        "| planner_noise_free | 2 | ",
+        "planner − actor, paired over the same 2 episode seeds",
+        "planner_noise_free − actor, paired over the same 2 episode seeds",
+    ] {
         assert!(table.contains(row), "{row:?} missing:\n{table}");
     }
     assert!(table.contains("evaluation round 2's seeds"), "the checkpoint's round (env step 1200):\n{table}");

@@ -19,6 +19,10 @@ pub struct PlanningModels<'a> {
 pub struct Plan {
     /// `[Z]` in tanh space, exploration noise included, as it will be stored in the replay.
     pub skill: Tensor,
+    /// `[Z]` in tanh space: the same decision before the output noise was added (`skill`
+    /// itself for a planner that adds none). TD-MPC2 executes this at evaluation; training
+    /// always executes `skill`.
+    pub centre: Tensor,
     /// Diagnostics under `planner/` (e.g. elite value, final std).
     pub metrics: Metrics,
 }

@@ -72,8 +72,10 @@ pub struct OnlineConfig {
     /// learning at all (the no-learning baseline).
     #[serde(default)]
     pub policy: HighLevelPolicy,
-    /// Who picks the skills in evaluation: `actor` (its tanh(mean), the reference §12) or
-    /// `planner` (MoSAUD runs only; from `planner_start` on, the actor before).
+    /// Who picks the skills in evaluation: `actor` (its tanh(mean), the reference §12),
+    /// `planner` (MoSAUD runs only, from `planner_start` on, the actor before; its output
+    /// noise included, as in training) or `planner_noise_free` (the same without the output
+    /// noise: [`Plan::centre`](mosaud_core::Plan), as TD-MPC2 evaluates).
     #[serde(default)]
     pub eval_policy: EvalPolicy,
     /// Every this many evaluations (the one at env step 0 included), record the first
@@ -90,11 +92,41 @@ fn is_zero(v: &u64) -> bool {
 
 /// `online.eval_policy`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "snake_case")]
 pub enum EvalPolicy {
     #[default]
     Actor,
     Planner,
+    PlannerNoiseFree,
+}
+
+/// Which of a [`Plan`](mosaud_core::Plan)'s skills an evaluation executes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanOutput {
+    /// `skill`: the output noise included, as training executes it.
+    Sampled,
+    /// `centre`: the decision without the output noise.
+    NoiseFree,
+}
+
+impl EvalPolicy {
+    /// The config spelling (`online.eval_policy = "…"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            EvalPolicy::Actor => "actor",
+            EvalPolicy::Planner => "planner",
+            EvalPolicy::PlannerNoiseFree => "planner_noise_free",
+        }
+    }
+
+    /// The planner's output this policy executes; `None` for the actor.
+    pub fn plan_output(self) -> Option<PlanOutput> {
+        match self {
+            EvalPolicy::Actor => None,
+            EvalPolicy::Planner => Some(PlanOutput::Sampled),
+            EvalPolicy::PlannerNoiseFree => Some(PlanOutput::NoiseFree),
+        }
+    }
 }
 
 /// `online.policy`.
@@ -260,10 +292,10 @@ impl OnlineConfig {
         if self.planner.trim().is_empty() {
             return bad("planner", &"\"\"", "name a planner (\"cem\") or \"none\" for SUPE".into());
         }
-        if self.eval_policy == EvalPolicy::Planner && (self.planner == "none" || !self.policy.learns()) {
+        if self.eval_policy.plan_output().is_some() && (self.planner == "none" || !self.policy.learns()) {
             return bad(
                 "eval_policy",
-                &"\"planner\"",
+                &format!("\"{}\"", self.eval_policy.name()),
                 "needs a planner (`online.planner`) and `online.policy = \"sac\"`; use \"actor\"".into(),
             );
         }
@@ -274,6 +306,14 @@ impl OnlineConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn eval_policy_names_are_the_config_spelling() {
+        for p in [EvalPolicy::Actor, EvalPolicy::Planner, EvalPolicy::PlannerNoiseFree] {
+            let v = toml::Value::try_from(std::collections::BTreeMap::from([("p", p)])).unwrap();
+            assert_eq!(v["p"].as_str(), Some(p.name()));
+        }
+    }
 
     #[test]
     fn defaults_are_the_reference_and_presets_validate() {
@@ -293,8 +333,10 @@ mod tests {
         assert!(e.contains("online.planner_start") && e.contains("start_training"), "{e}");
         let e = OnlineConfig { planner: " ".into(), ..c.clone() }.validate(4).unwrap_err().to_string();
         assert!(e.contains("online.planner"), "{e}");
-        let e = OnlineConfig { eval_policy: EvalPolicy::Planner, ..c }.validate(4).unwrap_err().to_string();
-        assert!(e.contains("online.eval_policy") && e.contains("online.planner"), "{e}");
+        for eval_policy in [EvalPolicy::Planner, EvalPolicy::PlannerNoiseFree] {
+            let e = OnlineConfig { eval_policy, ..c.clone() }.validate(4).unwrap_err().to_string();
+            assert!(e.contains("online.eval_policy") && e.contains("online.planner"), "{e}");
+        }
         let e = OnlineConfig::default().validate(0).unwrap_err().to_string();
         assert!(e.contains("`skills.horizon` is 0"), "{e}");
     }

@@ -4,8 +4,9 @@
 //! The protocol is [`crate::eval`]'s — the D4RL eval env, the same episode seeds, the sampled
 //! decoder with its noise from the episode's `"eval/decoder"` stream — except for the high
 //! level: every H env steps the planner's [`Plan::skill`](mosaud_core::Plan) is executed as
-//! it is in training, its output noise included (the [`Planner`] contract has no
-//! deterministic mode).
+//! it is in training, its output noise included ([`PlanOutput::Sampled`]), or its
+//! [`Plan::centre`](mosaud_core::Plan), the same decision without that noise
+//! ([`PlanOutput::NoiseFree`], TD-MPC2's evaluation).
 //!
 //! Randomness: the planner draws from torch's generator, so each episode seeds it with
 //! `derive_seed(episode_seed, "eval/planner")` first (an episode depends only on its seed and
@@ -14,13 +15,14 @@
 //! draws the evaluation made. The episodes run serially on the calling thread: the planner and
 //! the models are the training run's own, not copies.
 
+use crate::config::PlanOutput;
 use crate::eval::{EvalOutcome, EvalSetup, decoder_action, row};
 use mosaud_base::EnvError;
 use mosaud_base::rng::Xoshiro256;
 use mosaud_base::seed::derive_seed;
 use mosaud_core::tanh_space::from_tanh;
 use mosaud_core::torch_setup::seed_torch;
-use mosaud_core::{Planner, PlanningModels};
+use mosaud_core::{Plan, Planner, PlanningModels};
 use mosaud_env::eval::run_episode;
 use mosaud_env::{KitchenConfig, KitchenEnv};
 use mosaud_skills::SkillVae;
@@ -28,13 +30,24 @@ use mujoco_rs::prelude::MjModel;
 use std::sync::Arc;
 use tch::Tensor;
 
-/// One evaluation with `planner` choosing every skill from `obs[..high_obs]`; results in seed
-/// order (`round` left 0).
+/// The latent the decoder runs for `plan`: `[1, Z]`, out of tanh space.
+pub fn executed_latent(plan: &Plan, output: PlanOutput) -> Tensor {
+    let skill = match output {
+        PlanOutput::Sampled => &plan.skill,
+        PlanOutput::NoiseFree => &plan.centre,
+    };
+    from_tanh(&skill.unsqueeze(0))
+}
+
+/// One evaluation with `planner` choosing every skill from `obs[..high_obs]` and `output` of
+/// each plan executed; results in seed order (`round` left 0).
+#[allow(clippy::too_many_arguments)] // the run's pieces, borrowed apart (the planner mutably)
 pub fn evaluate_planner(
     model: &Arc<MjModel>,
     run_env: &KitchenConfig,
     planner: &mut dyn Planner,
     models: &PlanningModels<'_>,
+    output: PlanOutput,
     high_obs: usize,
     vae: &SkillVae,
     seeds: &[u64],
@@ -51,7 +64,7 @@ pub fn evaluate_planner(
             tch::no_grad(|| {
                 if t.is_multiple_of(setup.horizon) {
                     let plan = planner.plan(&row(obs, high_obs).squeeze_dim(0), models);
-                    latent = from_tanh(&plan.skill.unsqueeze(0));
+                    latent = executed_latent(&plan, output);
                     decided += 1;
                 }
                 t += 1;

@@ -11,8 +11,8 @@ use mosaud_core::EnvError;
 
 impl OnlineRun {
     /// Evaluates the current weights on `seeds` (results in seed order, `round` left 0) with
-    /// `policy`: the actor's tanh(mean) on `online.eval_threads` threads, or the planner, one
-    /// episode at a time on this thread. `on_episode(k)` is called after each planned episode
+    /// `policy`: the actor's tanh(mean) on `online.eval_threads` threads, or the planner (its
+    /// sampled or its noise-free output), one episode at a time on this thread. `on_episode(k)` is called after each planned episode
     /// (k of `seeds.len()` done), for progress. A planned episode depends only on its seed and
     /// the weights (torch is seeded per episode), so any split of `seeds` gives the same
     /// episodes; afterwards torch's generator is reseeded as after a planned training
@@ -30,14 +30,14 @@ impl OnlineRun {
                 "this run has `online.policy = \"prior\"`: it trained no actor and no planner to evaluate".into(),
             ));
         }
-        let Some(p) = self.planning.as_mut().filter(|_| policy == EvalPolicy::Planner) else {
-            if policy == EvalPolicy::Planner {
-                return Err(EnvError::Config(
-                    "this run has no planner (`online.planner = \"none\"`, SUPE): evaluate its actor instead".into(),
-                ));
-            }
+        let Some(output) = policy.plan_output() else {
             let threads = self.cfg.eval_threads;
             return evaluate_policy(&self.model, &self.env_config, &self.agent.actor_copy(), &self.vae, seeds, threads);
+        };
+        let Some(p) = self.planning.as_mut() else {
+            return Err(EnvError::Config(
+                "this run has no planner (`online.planner = \"none\"`, SUPE): evaluate its actor instead".into(),
+            ));
         };
         let models = crate::planning::planning_models(p.dynamics.as_ref(), &self.explore, &self.agent);
         let obs_dim = self.agent.config().obs_dim;
@@ -48,6 +48,7 @@ impl OnlineRun {
                 &self.env_config,
                 p.planner.as_mut(),
                 &models,
+                output,
                 obs_dim,
                 &self.vae,
                 std::slice::from_ref(seed),

@@ -35,7 +35,7 @@ mod updates;
 pub mod video;
 
 pub use checkpoint::{Provenance, RunCheckpointError, RunMeta};
-pub use config::{EvalPolicy, HighLevelPolicy, OnlineConfig, OnlinePreset};
+pub use config::{EvalPolicy, HighLevelPolicy, OnlineConfig, OnlinePreset, PlanOutput};
 pub use planning::{CheckpointedDynamics, CheckpointedPlanner, Planning};
 pub use replay::ReplayBuffer;
 pub use run::{Counters, OnlineRun, RunInputs, StepReport};

@@ -1,7 +1,7 @@
 //! The online loop, one skill step at a time in the reference's order
 //! (`reference-algorithm.md` §7.1–§7.3). Read [`OnlineRun::skill_step`] top to bottom.
 
-use crate::config::{EvalPolicy, OnlineConfig};
+use crate::config::OnlineConfig;
 use crate::eval::{EvalOutcome, eval_seeds, evaluate_policy, evaluate_prior};
 use crate::eval_planner::{evaluate_planner, reseed_after_eval};
 use crate::planning::Planning;
@@ -260,19 +260,19 @@ impl OnlineRun {
     }
 
     /// §12: the deterministic actor (or, for the baseline, the sampled prior; or, with
-    /// `eval_policy = "planner"` from `planner_start`, the planner) over sampled decoder
-    /// actions on the eval env.
+    /// `eval_policy = "planner"` or `"planner_noise_free"` from `planner_start`, the
+    /// planner) over sampled decoder actions on the eval env.
     fn evaluate(&mut self, i: u64) -> Result<EvalOutcome, EnvError> {
         let c = &self.cfg;
         let round = i / c.eval_interval;
         let seeds = eval_seeds(c.seed, round, c.eval_episodes);
-        let with_planner = c.eval_policy == EvalPolicy::Planner && c.policy.learns() && i >= c.planner_start;
-        let mut outcome = match &mut self.planning {
-            Some(p) if with_planner => {
+        let planned = c.eval_policy.plan_output().filter(|_| c.policy.learns() && i >= c.planner_start);
+        let mut outcome = match (&mut self.planning, planned) {
+            (Some(p), Some(output)) => {
                 let models = crate::planning::planning_models(p.dynamics.as_ref(), &self.explore, &self.agent);
                 let obs_dim = self.agent.config().obs_dim;
                 let (model, env) = (&self.model, &self.env_config);
-                let o = evaluate_planner(model, env, p.planner.as_mut(), &models, obs_dim, &self.vae, &seeds)?;
+                let o = evaluate_planner(model, env, p.planner.as_mut(), &models, output, obs_dim, &self.vae, &seeds)?;
                 reseed_after_eval(c.seed, i);
                 o
             }

@@ -8,14 +8,13 @@
 //! and resets the planner afterwards exactly as [`crate::eval_planner::evaluate_planner`] left
 //! them, so recording changes nothing in the training run.
 
-use crate::config::EvalPolicy;
+use crate::config::{EvalPolicy, PlanOutput};
 use crate::eval::{DecisionLog, EvalSetup, HighLevel, Worker, decoder_action, eval_seeds, row};
-use crate::eval_planner::reseed_after_eval;
+use crate::eval_planner::{executed_latent, reseed_after_eval};
 use crate::run::OnlineRun;
 use mosaud_base::EnvError;
 use mosaud_base::rng::Xoshiro256;
 use mosaud_base::seed::derive_seed;
-use mosaud_core::tanh_space::from_tanh;
 use mosaud_core::torch_setup::seed_torch;
 use mosaud_core::{Planner, PlanningModels};
 use mosaud_env::{EpisodePolicy, EpisodeResult, KitchenConfig, KitchenEnv, run_episode_observed};
@@ -80,11 +79,13 @@ pub fn record_policy_episode(
 /// Episode `seed` of [`crate::eval_planner::evaluate_planner`], recorded; leaves the planner
 /// reset (as the evaluation does). Torch's generator is left seeded for the episode: reseed
 /// it afterwards when training goes on.
+#[allow(clippy::too_many_arguments)] // as evaluate_planner's, and the seed
 pub fn record_planner_episode(
     model: &Arc<MjModel>,
     run_env: &KitchenConfig,
     planner: &mut dyn Planner,
     models: &PlanningModels<'_>,
+    output: PlanOutput,
     high_obs: usize,
     vae: &SkillVae,
     seed: u64,
@@ -100,7 +101,7 @@ pub fn record_planner_episode(
         tch::no_grad(|| {
             if t.is_multiple_of(setup.horizon) {
                 let plan = planner.plan(&row(obs, high_obs).squeeze_dim(0), models);
-                latent = from_tanh(&plan.skill.unsqueeze(0));
+                latent = executed_latent(&plan, output);
             }
             t += 1;
             decoder_action(&setup.decoder, row(obs, setup.decoder_obs), &latent, &mut rng)
@@ -113,22 +114,23 @@ pub fn record_planner_episode(
 
 impl OnlineRun {
     /// Records the first `episodes` episodes of the evaluation at env step `env_step` (its
-    /// seeds; the current weights). `planner`: `None` picks the high level as that evaluation
-    /// does; `Some(true)` the planner (a MoSAUD run only), `Some(false)` the actor (the prior
-    /// for `online.policy = "prior"`). Training continues unchanged afterwards.
+    /// seeds; the current weights). `policy`: `None` picks the high level as that evaluation
+    /// does; `Some(planner or planner_noise_free)` the planner (a MoSAUD run only),
+    /// `Some(actor)` the actor (the prior for `online.policy = "prior"`). Training continues
+    /// unchanged afterwards.
     pub fn record_evaluation(
         &mut self,
         env_step: u64,
         episodes: usize,
-        planner: Option<bool>,
+        policy: Option<EvalPolicy>,
     ) -> Result<Vec<RecordedEpisode>, EnvError> {
         let c = self.cfg.clone();
         let seeds = eval_seeds(c.seed, env_step / c.eval_interval, episodes);
-        let auto = c.eval_policy == EvalPolicy::Planner && c.policy.learns() && env_step >= c.planner_start;
-        let with_planner = planner.unwrap_or(auto);
+        let auto = c.eval_policy.plan_output().filter(|_| c.policy.learns() && env_step >= c.planner_start);
+        let planned = policy.map_or(auto, EvalPolicy::plan_output);
         let mut out = Vec::with_capacity(seeds.len());
-        match &mut self.planning {
-            Some(p) if with_planner && c.policy.learns() => {
+        match (&mut self.planning, planned) {
+            (Some(p), Some(output)) if c.policy.learns() => {
                 let models = crate::planning::planning_models(p.dynamics.as_ref(), &self.explore, &self.agent);
                 let obs_dim = self.agent.config().obs_dim;
                 for &seed in &seeds {
@@ -138,6 +140,7 @@ impl OnlineRun {
                         env,
                         p.planner.as_mut(),
                         &models,
+                        output,
                         obs_dim,
                         &self.vae,
                         seed,
@@ -145,7 +148,7 @@ impl OnlineRun {
                 }
                 reseed_after_eval(c.seed, env_step);
             }
-            _ if with_planner => {
+            (_, Some(_)) => {
                 return Err(EnvError::Config(
                     "this run has no planner (`online.planner = \"none\"` or `online.policy = \"prior\"`): record the actor's episodes instead".into(),
                 ));

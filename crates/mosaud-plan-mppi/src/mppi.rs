@@ -62,7 +62,7 @@ impl Mppi {
         assert_eq!(s.dim(), 1, "Mppi::plan takes one state [S], got shape {:?}", s.size());
         let trace = tch::no_grad(|| self.run(s, models));
         let metrics = trace.metrics(self.config.samples);
-        (Plan { skill: trace.skill.shallow_clone(), metrics }, trace)
+        (Plan { skill: trace.skill.shallow_clone(), centre: trace.centre.shallow_clone(), metrics }, trace)
     }
 
     fn run(&mut self, s: &Tensor, m: &PlanningModels<'_>) -> MppiTrace {

@@ -145,6 +145,7 @@ def plan(cfg, s, prev_mean, out, tag):
     else:
         centre = mean[0]
     skill = (centre + std[0] * torch.randn(Z)).clamp(-clip, clip)
+    out[f"{tag}.centre"] = centre
     out[f"{tag}.skill"] = skill
     return mean
 

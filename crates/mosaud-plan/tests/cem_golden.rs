@@ -103,6 +103,7 @@ fn check_profile(profile: Profile, name: &str, seed: i64) {
             (None, None) => {}
             (got, want) => panic!("{tag}: chosen elite {got:?} vs fixture {want:?}"),
         }
+        assert_close(&format!("{tag} centre"), &plan.centre, get(&f, &format!("{tag}.centre")));
         assert_close(&format!("{tag} skill"), &plan.skill, get(&f, &format!("{tag}.skill")));
         assert_eq!(plan.skill.size(), [2]);
 
