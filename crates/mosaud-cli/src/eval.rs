@@ -151,12 +151,14 @@ fn table(run: &str, env_step: u64, round: u64, rows: &[(EvalPolicy, EvalOutcome)
         ));
     }
     let (first, first_outcome) = &rows[0];
-    for (i, (policy, o)) in rows.iter().enumerate().skip(1) {
+    if rows.len() > 1 {
+        s.push('\n');
+    }
+    for (policy, o) in &rows[1..] {
         let diffs: Vec<f64> = returns(o).iter().zip(returns(first_outcome)).map(|(p, q)| p - q).collect();
         let (m, se) = mean_se(&diffs);
-        let gap = if i == 1 { "\n" } else { "" };
         s.push_str(&format!(
-            "{gap}{} − {}, paired over the same {n} episode seeds: {m:+.2} ± {se:.2} tasks\n",
+            "{} − {}, paired over the same {n} episode seeds: {m:+.2} ± {se:.2} tasks\n",
             policy.name(),
             first.name()
         ));

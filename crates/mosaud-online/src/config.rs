@@ -221,6 +221,13 @@ pub struct InvalidOnlineConfig {
 }
 
 impl OnlineConfig {
+    /// The planner output the evaluation at `env_step` executes: `online.eval_policy`'s, from
+    /// `planner_start` on and only when an actor is trained; `None` when it plays the actor
+    /// (or, for `online.policy = "prior"`, the prior).
+    pub fn eval_plan_output(&self, env_step: u64) -> Option<PlanOutput> {
+        self.eval_policy.plan_output().filter(|_| self.policy.learns() && env_step >= self.planner_start)
+    }
+
     /// Offline and online rows of one round: `(batch · utd · ratio, the rest)`.
     pub fn round_rows(&self) -> (usize, usize) {
         let total = self.batch_size * self.utd_ratio;

@@ -12,8 +12,9 @@ use mosaud_core::EnvError;
 impl OnlineRun {
     /// Evaluates the current weights on `seeds` (results in seed order, `round` left 0) with
     /// `policy`: the actor's tanh(mean) on `online.eval_threads` threads, or the planner (its
-    /// sampled or its noise-free output), one episode at a time on this thread. `on_episode(k)` is called after each planned episode
-    /// (k of `seeds.len()` done), for progress. A planned episode depends only on its seed and
+    /// sampled or its noise-free output), one episode at a time on this thread.
+    /// `on_episode(k)` is called after each planned episode (k of `seeds.len()` done), for
+    /// progress. A planned episode depends only on its seed and
     /// the weights (torch is seeded per episode), so any split of `seeds` gives the same
     /// episodes; afterwards torch's generator is reseeded as after a planned training
     /// evaluation at the run's env step. Errors: the planner of a run without one, or either

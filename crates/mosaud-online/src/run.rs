@@ -266,8 +266,7 @@ impl OnlineRun {
         let c = &self.cfg;
         let round = i / c.eval_interval;
         let seeds = eval_seeds(c.seed, round, c.eval_episodes);
-        let planned = c.eval_policy.plan_output().filter(|_| c.policy.learns() && i >= c.planner_start);
-        let mut outcome = match (&mut self.planning, planned) {
+        let mut outcome = match (&mut self.planning, c.eval_plan_output(i)) {
             (Some(p), Some(output)) => {
                 let models = crate::planning::planning_models(p.dynamics.as_ref(), &self.explore, &self.agent);
                 let obs_dim = self.agent.config().obs_dim;

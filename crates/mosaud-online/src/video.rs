@@ -126,8 +126,7 @@ impl OnlineRun {
     ) -> Result<Vec<RecordedEpisode>, EnvError> {
         let c = self.cfg.clone();
         let seeds = eval_seeds(c.seed, env_step / c.eval_interval, episodes);
-        let auto = c.eval_policy.plan_output().filter(|_| c.policy.learns() && env_step >= c.planner_start);
-        let planned = policy.map_or(auto, EvalPolicy::plan_output);
+        let planned = policy.map_or(c.eval_plan_output(env_step), EvalPolicy::plan_output);
         let mut out = Vec::with_capacity(seeds.len());
         match (&mut self.planning, planned) {
             (Some(p), Some(output)) if c.policy.learns() => {
