@@ -78,6 +78,13 @@ pub struct Figure1Args {
     /// absolute. Emitting again is safe; submitting again resumes (docs/slurm.md).
     #[arg(long, num_args = 2, value_names = ["EMITTER", "DIR"])]
     emit: Option<Vec<String>>,
+    /// Count the finished runs of a record as done instead of training them again: DIR is
+    /// what `mosaud figure --copy-runs DIR` wrote (e.g. docs/figure1-runs, kept in git). A run
+    /// is adopted when its folder here has no checkpoint and the record's run has the same
+    /// seed and max_env_steps and a curve that reaches the end; its eval.csv and config.toml
+    /// are copied in with an adopted.json. Adopted runs can be drawn, not resumed or extended.
+    #[arg(long, value_name = "DIR")]
+    adopt: Option<PathBuf>,
 }
 
 /// The emitters of `--emit`.
@@ -99,6 +106,9 @@ pub fn run(args: &Figure1Args) -> Result<()> {
     let jobs = args.jobs.unwrap_or((cores / args.threads.max(1)).max(1));
     let spec = grid_spec(args, out, &out_abs)?;
     let plan = expand(&spec)?;
+    if let Some(record) = &args.adopt {
+        adopt(&plan, &cwd.join(record), &root, args.dry_run)?;
+    }
     if args.dry_run {
         return print_plan(&plan, &root, jobs, cores);
     }
@@ -138,6 +148,20 @@ pub fn run(args: &Figure1Args) -> Result<()> {
         bail!("{} step(s) failed; fix the cause (see their logs) and run the same command again", s.failed.len());
     }
     println!("the runs are in {}", spec.out.display());
+    Ok(())
+}
+
+/// `--adopt DIR`: the record's finished runs become done steps (with `dry_run`: says which would).
+fn adopt(plan: &mosaud_grid::Plan, record: &Path, workdir: &Path, dry_run: bool) -> Result<()> {
+    let a = mosaud_grid::adopt_finished_runs(plan, record, workdir, dry_run).context("--adopt")?;
+    let verb = if dry_run { "would adopt" } else { "adopted" };
+    eprintln!("{verb} {} finished run(s) from {}", a.adopted.len(), record.display());
+    for id in &a.adopted {
+        eprintln!("  {verb} {id}");
+    }
+    for s in &a.skipped {
+        eprintln!("  left to run {}: {}", s.step, s.reason);
+    }
     Ok(())
 }
 
@@ -181,6 +205,9 @@ fn emit_scripts(args: &Figure1Args, root: &Path, cwd: &Path, emitter: &str, dir:
     let mut spec = grid_spec(args, out.clone(), &out)?;
     spec.config_dir = root.join("configs");
     let plan = expand(&spec)?;
+    if let Some(record) = &args.adopt {
+        adopt(&plan, &cwd.join(record), root, false)?;
+    }
     let mosaud = match &args.mosaud {
         Some(p) => cwd.join(p),
         None => root.join("target/release/mosaud"),

@@ -6,13 +6,15 @@
 //! pretraining, online runs). [`status`] reads from the run folders how far each step got,
 //! [`manifest`] records every step's state in `<out>/manifest.json`, and [`local`] runs the
 //! plan on this machine with a bounded number of concurrent jobs, skipping what is done and
-//! resuming what was interrupted. [`slurm`] writes the same plan as Slurm job arrays, one per
+//! resuming what was interrupted; [`adopt`] counts the finished runs of a record (the curves
+//! kept in git) as done. [`slurm`] writes the same plan as Slurm job arrays, one per
 //! stage, whose tasks keep the same skip and resume rules and report their states through
 //! [`states`].
 //!
 //! Tensor-free: it starts the `mosaud` binary and reads JSON files, and links neither
 //! libtorch nor MuJoCo.
 
+pub mod adopt;
 mod child;
 pub mod grid;
 pub mod local;
@@ -25,6 +27,7 @@ pub mod slurm;
 pub mod states;
 pub mod status;
 
+pub use adopt::{AdoptError, AdoptedRun, Adoption, adopt_finished_runs};
 pub use grid::{Dataset, GridSpec, Method, Preset, UnknownName};
 pub use local::{LocalError, LocalOptions, Summary, check_thread_budget, run_local};
 pub use manifest::{Manifest, State, StepRecord};

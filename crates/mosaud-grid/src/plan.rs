@@ -65,7 +65,8 @@ pub enum DoneWhen {
     /// `<dir>/dynamics.json` exists and names the weights of the skill checkpoint in
     /// `skills_dir`.
     Dynamics { dir: PathBuf, skills_dir: PathBuf },
-    /// The online run's `<run_dir>/checkpoint/checkpoint.json` has `env_step > max_env_steps`.
+    /// The online run's `<run_dir>/checkpoint/checkpoint.json` has `env_step > max_env_steps`,
+    /// or the run has no checkpoint and its finished curve was adopted (`<run_dir>/adopted.json`).
     OnlineRun { run_dir: PathBuf, max_env_steps: u64 },
 }
 

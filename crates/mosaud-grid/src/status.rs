@@ -3,7 +3,9 @@
 //! dynamics checkpoint's `dynamics.json` (`skills_fingerprint`) and the online run's
 //! `checkpoint/checkpoint.json` (`env_step`). The rules are those of the commands
 //! themselves: `mosaud train` pretrains skills with fewer than the preset's steps, and an
-//! online run is finished once `env_step > max_env_steps` (`OnlineRun::finished`).
+//! online run is finished once `env_step > max_env_steps` (`OnlineRun::finished`). An online
+//! run without a checkpoint whose finished curve was adopted from a record
+//! ([`crate::adopt`]: `adopted.json`) is done as well.
 
 use crate::plan::DoneWhen;
 use serde::{Deserialize, Serialize};
@@ -77,7 +79,11 @@ pub fn status(done: &DoneWhen, workdir: &Path) -> Result<Status, StatusError> {
         }
         DoneWhen::OnlineRun { run_dir, max_env_steps } => {
             let path = at(run_dir).join("checkpoint").join(CHECKPOINT_JSON);
-            let Some(meta) = read_json(&path)? else { return Ok(Status::NotStarted) };
+            let Some(meta) = read_json(&path)? else {
+                // A finished curve adopted from a record (crate::adopt) has no checkpoint.
+                let adopted = at(run_dir).join(crate::adopt::ADOPTED_JSON).is_file();
+                return Ok(if adopted { Status::Done } else { Status::NotStarted });
+            };
             let env_step = meta.u64("env_step")?;
             Ok(if env_step > *max_env_steps {
                 Status::Done

@@ -69,6 +69,8 @@ fn the_shell_done_checks_agree_with_status() {
     let online = DoneWhen::OnlineRun { run_dir: "run".into(), max_env_steps: 1200 };
     let ck = "run/checkpoint/checkpoint.json";
     agree("no run", &online, 1);
+    write("run/adopted.json", r#"{"from": "record/run", "last_env_step": 1200, "evaluations": 3}"#);
+    agree("an adopted curve", &online, 0);
     for (t, want) in [
         (r#"{"env_step": 1201}"#, 0),
         (r#"{"env_step": 1200}"#, 1),

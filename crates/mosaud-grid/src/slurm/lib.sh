@@ -10,7 +10,8 @@
 #   skill_steps DIR STEPS       DIR/checkpoint.json has `step` >= STEPS
 #   labels DIR                  DIR/labels/labels-*.safetensors no older than DIR/checkpoint.json
 #   dynamics DIR SKILLS_DIR     DIR/dynamics.json's `skills_fingerprint` is SKILLS_DIR's `weights_sha256`
-#   online_run RUN_DIR MAX      RUN_DIR/checkpoint/checkpoint.json has `env_step` > MAX
+#   online_run RUN_DIR MAX      RUN_DIR/checkpoint/checkpoint.json has `env_step` > MAX, or there
+#                               is no checkpoint and RUN_DIR/adopted.json is (a curve adopted from a record)
 #
 # Each returns 0 (done), 1 (not done; CHECK_NOTE says how far, e.g. `at 600/1200`) or 2 (a
 # file is there but unreadable; CHECK_ERROR says which).
@@ -118,7 +119,10 @@ dynamics() {
 
 online_run() {
     local meta="$1/checkpoint/checkpoint.json"
-    [ -e "$meta" ] || return 1
+    if [ ! -e "$meta" ]; then
+        [ -f "$1/adopted.json" ] && return 0
+        return 1
+    fi
     int_field "$meta" env_step || return 2
     [ "$JSON_VALUE" -gt "$2" ] && return 0
     CHECK_NOTE="at $JSON_VALUE/$2"
