@@ -85,6 +85,11 @@ pub struct Figure1Args {
     /// are copied in with an adopted.json. Adopted runs can be drawn, not resumed or extended.
     #[arg(long, value_name = "DIR")]
     adopt: Option<PathBuf>,
+    /// Only the preparation: data, skill pretraining, labels and dynamics, no online run. With
+    /// --jobs 2 the datasets' pretrainings run side by side; a later invocation without the
+    /// flag finds them done and starts the runs in the order wanted.
+    #[arg(long)]
+    prepare_only: bool,
 }
 
 /// The emitters of `--emit`.
@@ -105,9 +110,12 @@ pub fn run(args: &Figure1Args) -> Result<()> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let jobs = args.jobs.unwrap_or((cores / args.threads.max(1)).max(1));
     let spec = grid_spec(args, out, &out_abs)?;
-    let plan = expand(&spec)?;
+    let mut plan = expand(&spec)?;
     if let Some(record) = &args.adopt {
         adopt(&plan, &cwd.join(record), &root, args.dry_run)?;
+    }
+    if args.prepare_only {
+        plan = plan.preparation_only();
     }
     if args.dry_run {
         return print_plan(&plan, &root, jobs, cores);
@@ -197,6 +205,9 @@ fn emit_scripts(args: &Figure1Args, root: &Path, cwd: &Path, emitter: &str, dir:
     }
     if args.jobs.is_some() {
         bail!("--jobs is for the local runner; with --emit slurm, Slurm decides how many tasks run at once");
+    }
+    if args.prepare_only {
+        bail!("--prepare-only is for the local runner; with --emit slurm the stages run in order already");
     }
     if args.seeds == 0 {
         bail!("--seeds must be at least 1");

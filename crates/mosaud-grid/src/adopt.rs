@@ -75,8 +75,11 @@ pub fn adopt_finished_runs(plan: &Plan, record: &Path, workdir: &Path, dry_run: 
             continue;
         }
         let skip = |reason: String| Skipped { step: step.id.clone(), reason };
-        if run_dir.join("checkpoint").exists() || run_dir.join(ADOPTED_JSON).exists() {
-            adoption.skipped.push(skip("the run folder has a checkpoint or is adopted already".into()));
+        if run_dir.join(ADOPTED_JSON).exists() {
+            continue; // adopted by an earlier invocation: done
+        }
+        if run_dir.join("checkpoint").exists() {
+            adoption.skipped.push(skip("its run folder here has a checkpoint (the run resumes from it)".into()));
             continue;
         }
         let seed = step.seed.unwrap_or_default();

@@ -131,6 +131,14 @@ impl Plan {
     pub fn count(&self, kind: StepKind) -> usize {
         self.steps.iter().filter(|s| s.kind == kind).count()
     }
+
+    /// The preparation alone (data, pretraining, labels, dynamics), without the online runs:
+    /// run first, it lets every dataset's pretraining go side by side before any run starts.
+    /// Dependencies stay within the kept steps, since online steps are depended on by none.
+    pub fn preparation_only(mut self) -> Plan {
+        self.steps.retain(|s| s.kind != StepKind::Online);
+        self
+    }
 }
 
 /// The folder of a dataset's pretraining with `seed`: `<out>/<dataset>/pretrain-seed<S>`.

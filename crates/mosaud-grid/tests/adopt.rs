@@ -67,6 +67,7 @@ fn finished_runs_of_the_record_are_adopted_and_count_as_done() {
 
     let again = adopt_finished_runs(&plan, &record, work.path(), false).unwrap();
     assert!(again.adopted.is_empty(), "adopting twice takes nothing more");
+    assert_eq!(again.skipped, a.skipped, "an adopted run is done, not listed as left to run");
 }
 
 #[test]

@@ -155,3 +155,14 @@ fn empty_and_duplicate_lists_are_refused() {
     g.threads_per_job = 0;
     assert!(expand(&g).unwrap_err().to_string().contains("--threads"));
 }
+
+#[test]
+fn the_preparation_alone_keeps_every_step_but_the_online_runs() {
+    let plan = expand(&grid("supe,mosaud", true)).unwrap();
+    let prep = plan.clone().preparation_only();
+    assert_eq!(prep.count(StepKind::Online), 0);
+    assert_eq!(prep.steps.len(), plan.steps.len() - plan.count(StepKind::Online));
+    for s in &prep.steps {
+        assert!(s.deps.iter().all(|d| prep.step(d).is_some()), "{} depends on a dropped step", s.id);
+    }
+}

@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# The cpu-preset Figure 1 grid in the order docs/figure1.png is made: every dataset's
+# preparation first (the two pretrainings side by side), then kitchen-complete's SUPE and
+# MoSAUD seeds (issue 16's comparison), then the other datasets, then kitchen-complete's other
+# planners. Each invocation skips what is done, resumes what was interrupted and adopts the
+# finished runs of the record in docs/figure1-runs (a new machine keeps them). Arguments are
+# passed to every invocation, e.g. `--mosaud runs/bin/mosaud`; Ctrl-C stops at the runs' next
+# checkpoints, and running the script again continues.
+set -u
+cd "$(dirname "$0")/.." || exit 1
+all=kitchen-complete,kitchen-mixed,kitchen-partial
+grid() {
+    cargo xtask reproduce-figure1 --preset cpu --seeds 3 --share-pretraining --adopt docs/figure1-runs "$@"
+}
+grid --datasets "$all" --methods supe,mosaud --prepare-only "$@" || exit $?
+grid --datasets kitchen-complete --methods supe,mosaud "$@" || exit $?
+grid --datasets "$all" --methods supe,mosaud "$@" || exit $?
+grid --datasets kitchen-complete --methods supe,mosaud,mosaud-tdmpc,mosaud-mppi "$@" || exit $?
