@@ -52,7 +52,8 @@ pub struct FigureArgs {
     /// Also copy the files the figure is drawn from (each drawn run's eval.csv and config.toml,
     /// and manifest.json) into DIR, in the grid's layout: a few kilobytes per run, to keep in
     /// version control beside the figure, from which `mosaud figure --runs DIR` redraws it
-    /// when the results folder (checkpoints, replays) is gone.
+    /// when the results folder (checkpoints, replays) is gone. Refused, with nothing copied,
+    /// when a run's curve in DIR is longer than the grid's (a run started again).
     #[arg(long, value_name = "DIR")]
     copy_runs: Option<PathBuf>,
 }

@@ -13,7 +13,8 @@ use std::path::{Path, PathBuf};
 
 /// Copies the record of `grid` (loaded from `grid.dir`) into `dest`, atomically file by file,
 /// and returns the files written. Only the runs with a curve are copied; files already in
-/// `dest` for other runs are left alone. `dest` must not be the grid's own folder.
+/// `dest` for other runs are left alone. `dest` must not be the grid's own folder, and no
+/// run's curve in `dest` may be longer than the grid's (then nothing is written).
 pub fn copy_grid_record(grid: &GridRuns, dest: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let same = |a: &Path, b: &Path| match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
         (Ok(a), Ok(b)) => a == b,
@@ -24,6 +25,15 @@ pub fn copy_grid_record(grid: &GridRuns, dest: &Path) -> Result<Vec<PathBuf>, Pl
             "the record folder {} is the grid's own folder: name another one, e.g. docs/figure1-runs",
             dest.display()
         )));
+    }
+    // Nothing is written if some run's curve in the record is ahead of the grid's.
+    for dataset in &grid.datasets {
+        for method in &dataset.methods {
+            for run in &method.runs {
+                let to = dest.join(&dataset.dataset).join(format!("{}-seed{}", method.method, run.seed));
+                refuse_shorter_curve(&run.dir.join(EVAL_FILE), &to.join(EVAL_FILE))?;
+            }
+        }
     }
     let mut written = Vec::new();
     let mut copy = |from: PathBuf, to: PathBuf| -> Result<(), PlotError> {
@@ -47,6 +57,26 @@ pub fn copy_grid_record(grid: &GridRuns, dest: &Path) -> Result<Vec<PathBuf>, Pl
         copy(grid.dir.join(MANIFEST_FILE), dest.join(MANIFEST_FILE))?;
     }
     Ok(written)
+}
+
+/// An error when the record's curve `to` has more evaluations than the grid's `from`: a run
+/// started again from env step 0 (its checkpoint lost with a machine) would otherwise replace
+/// the longer curve of the record, which may be the only copy left.
+fn refuse_shorter_curve(from: &Path, to: &Path) -> Result<(), PlotError> {
+    let Ok(kept) = std::fs::read_to_string(to) else { return Ok(()) };
+    let new = std::fs::read_to_string(from).map_err(|source| PlotError::Read { path: from.to_path_buf(), source })?;
+    let rows = |text: &str| text.lines().skip(1).filter(|l| !l.trim().is_empty()).count();
+    let (kept_rows, new_rows) = (rows(&kept), rows(&new));
+    if new_rows < kept_rows {
+        return Err(PlotError::Invalid(format!(
+            "{} has {kept_rows} evaluations, the grid's {} only {new_rows}: the record is ahead (a run started \
+             again?), and copying would lose its longer curve. Copy once the run has caught up, or delete the \
+             record's run folder to replace it",
+            to.display(),
+            from.display()
+        )));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -82,5 +112,26 @@ mod tests {
 
         let e = copy_grid_record(&grid, &grid_dir).unwrap_err().to_string();
         assert!(e.contains("the grid's own folder"), "{e}");
+    }
+
+    #[test]
+    fn a_longer_curve_in_the_record_is_never_replaced_by_a_shorter_one() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (grid_dir, dest) = (tmp.path().join("grid"), tmp.path().join("record"));
+        let long = "env_step,skill_step,return\n0,1,0\n5000,1251,0.5\n10000,2501,1\n";
+        run(&dest, "kitchen-mixed", "supe-seed1", long);
+        run(&grid_dir, "kitchen-mixed", "supe-seed1", "env_step,skill_step,return\n0,1,0\n");
+        run(&grid_dir, "kitchen-mixed", "supe-seed2", "env_step,skill_step,return\n0,1,0.5\n");
+        let grid = load_grid(&grid_dir).unwrap();
+        let e = copy_grid_record(&grid, &dest).unwrap_err().to_string();
+        assert!(e.contains("supe-seed1/eval.csv has 3 evaluations") && e.contains("only 1"), "{e}");
+        assert_eq!(std::fs::read_to_string(dest.join("kitchen-mixed/supe-seed1/eval.csv")).unwrap(), long);
+        assert!(!dest.join("kitchen-mixed/supe-seed2").exists(), "nothing is copied when one run is refused");
+
+        run(&grid_dir, "kitchen-mixed", "supe-seed1", &format!("{long}15000,3751,2\n"));
+        let grid = load_grid(&grid_dir).unwrap();
+        copy_grid_record(&grid, &dest).unwrap();
+        let copied = std::fs::read_to_string(dest.join("kitchen-mixed/supe-seed1/eval.csv")).unwrap();
+        assert!(copied.ends_with("15000,3751,2\n"), "a curve that caught up is copied: {copied}");
     }
 }
