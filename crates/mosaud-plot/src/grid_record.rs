@@ -7,7 +7,7 @@
 
 use crate::PlotError;
 use crate::grid_manifest::MANIFEST_FILE;
-use crate::grid_runs::{CONFIG_FILE, GridRuns};
+use crate::grid_runs::{CONFIG_FILE, GridRun, GridRuns};
 use crate::runs::EVAL_FILE;
 use std::path::{Path, PathBuf};
 
@@ -26,14 +26,18 @@ pub fn copy_grid_record(grid: &GridRuns, dest: &Path) -> Result<Vec<PathBuf>, Pl
             dest.display()
         )));
     }
-    // Nothing is written if some run's curve in the record is ahead of the grid's.
+    // Each run with its folder in the record.
+    let mut runs: Vec<(&GridRun, PathBuf)> = Vec::new();
     for dataset in &grid.datasets {
         for method in &dataset.methods {
             for run in &method.runs {
-                let to = dest.join(&dataset.dataset).join(format!("{}-seed{}", method.method, run.seed));
-                refuse_shorter_curve(&run.dir.join(EVAL_FILE), &to.join(EVAL_FILE))?;
+                runs.push((run, dest.join(&dataset.dataset).join(format!("{}-seed{}", method.method, run.seed))));
             }
         }
+    }
+    // Nothing is written if some run's curve in the record is ahead of the grid's.
+    for (run, to) in &runs {
+        refuse_shorter_curve(run, &to.join(EVAL_FILE))?;
     }
     let mut written = Vec::new();
     let mut copy = |from: PathBuf, to: PathBuf| -> Result<(), PlotError> {
@@ -42,15 +46,10 @@ pub fn copy_grid_record(grid: &GridRuns, dest: &Path) -> Result<Vec<PathBuf>, Pl
         written.push(to);
         Ok(())
     };
-    for dataset in &grid.datasets {
-        for method in &dataset.methods {
-            for run in &method.runs {
-                let to = dest.join(&dataset.dataset).join(format!("{}-seed{}", method.method, run.seed));
-                copy(run.dir.join(EVAL_FILE), to.join(EVAL_FILE))?;
-                if run.dir.join(CONFIG_FILE).is_file() {
-                    copy(run.dir.join(CONFIG_FILE), to.join(CONFIG_FILE))?;
-                }
-            }
+    for (run, to) in &runs {
+        copy(run.dir.join(EVAL_FILE), to.join(EVAL_FILE))?;
+        if run.dir.join(CONFIG_FILE).is_file() {
+            copy(run.dir.join(CONFIG_FILE), to.join(CONFIG_FILE))?;
         }
     }
     if grid.dir.join(MANIFEST_FILE).is_file() {
@@ -59,21 +58,20 @@ pub fn copy_grid_record(grid: &GridRuns, dest: &Path) -> Result<Vec<PathBuf>, Pl
     Ok(written)
 }
 
-/// An error when the record's curve `to` has more evaluations than the grid's `from`: a run
-/// started again from env step 0 (its checkpoint lost with a machine) would otherwise replace
-/// the longer curve of the record, which may be the only copy left.
-fn refuse_shorter_curve(from: &Path, to: &Path) -> Result<(), PlotError> {
+/// An error when the record's curve `to` has more evaluations than the grid's `run` (as
+/// loaded): a run started again from env step 0 (its checkpoint lost with a machine) would
+/// otherwise replace the longer curve of the record, which may be the only copy left.
+fn refuse_shorter_curve(run: &GridRun, to: &Path) -> Result<(), PlotError> {
     let Ok(kept) = std::fs::read_to_string(to) else { return Ok(()) };
-    let new = std::fs::read_to_string(from).map_err(|source| PlotError::Read { path: from.to_path_buf(), source })?;
-    let rows = |text: &str| text.lines().skip(1).filter(|l| !l.trim().is_empty()).count();
-    let (kept_rows, new_rows) = (rows(&kept), rows(&new));
+    let kept_rows = kept.lines().skip(1).filter(|l| !l.trim().is_empty()).count();
+    let new_rows = run.points.len();
     if new_rows < kept_rows {
         return Err(PlotError::Invalid(format!(
             "{} has {kept_rows} evaluations, the grid's {} only {new_rows}: the record is ahead (a run started \
              again?), and copying would lose its longer curve. Copy once the run has caught up, or delete the \
              record's run folder to replace it",
             to.display(),
-            from.display()
+            run.dir.join(EVAL_FILE).display()
         )));
     }
     Ok(())
