@@ -133,6 +133,32 @@ fn the_smoke_grid_gives_the_figure_and_a_table_that_matches_the_csvs() {
             // The pretraining the runs used: one per dataset for both seeds, mixed's for partial.
             let pretrained = if dataset == Dataset::Partial { Dataset::Mixed } else { dataset };
             assert_eq!(row[11], format!("{}/pretrain-seed1 (shared)", pretrained.name()), "{row:?}");
+            // The skill weights both seeds were trained on: that pretraining's checkpoint.
+            let weights = skills_weights(&out.join(pretrained.name()).join("pretrain-seed1"));
+            assert_eq!(row[12], format!("{} (all)", &weights[..8]), "{row:?}");
         }
     }
+
+    // The record keeps each run's provenance: the pretraining's weights, as the checkpoint has it.
+    let record = tmp.path().join("record");
+    let copy = Command::new(env!("CARGO_BIN_EXE_mosaud"))
+        .args(["figure", "--runs", out.to_str().unwrap(), "--out", tmp.path().join("f.png").to_str().unwrap()])
+        .args(["--copy-runs", record.to_str().unwrap()])
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap();
+    assert!(copy.status.success(), "{}", String::from_utf8_lossy(&copy.stderr));
+    let provenance = |dataset: Dataset| -> serde_json::Value {
+        let path = record.join(dataset.name()).join("mosaud-seed2/provenance.json");
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap()
+    };
+    let mixed = skills_weights(&out.join("kitchen-mixed/pretrain-seed1"));
+    assert_eq!(provenance(Dataset::Partial)["skills_weights_sha256"], serde_json::json!(mixed));
+}
+
+/// The `weights_sha256` of the skill checkpoint in a pretraining folder.
+fn skills_weights(pretraining: &Path) -> String {
+    let json = std::fs::read(pretraining.join("checkpoint/checkpoint.json")).unwrap();
+    let value: serde_json::Value = serde_json::from_slice(&json).unwrap();
+    value["weights_sha256"].as_str().unwrap().to_string()
 }

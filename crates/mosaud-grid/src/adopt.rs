@@ -8,10 +8,12 @@
 //! - a `config.toml` whose `[online]` `seed` and `max_env_steps` are the step's, and
 //! - an `eval.csv` whose last evaluation is at `max_env_steps` or later (a finished curve).
 //!
-//! The run folder then gets the two files and `adopted.json` (where they came from), which
-//! [`crate::status`] reads as done. An adopted run has no checkpoint: it cannot be resumed,
-//! extended or evaluated again, only drawn.
+//! The run folder then gets the two files, the record's `provenance.json` when it has one
+//! (the skill weights the run used, see [`crate::adopted_weights`]) and `adopted.json` (where
+//! they came from), which [`crate::status`] reads as done. An adopted run has no checkpoint:
+//! it cannot be resumed, extended or evaluated again, only drawn.
 
+use crate::adopted_weights::PROVENANCE_JSON;
 use crate::plan::{DoneWhen, Plan, StepKind};
 use mosaud_base::atomic::atomic_write;
 use serde::{Deserialize, Serialize};
@@ -94,6 +96,9 @@ pub fn adopt_finished_runs(plan: &Plan, record: &Path, workdir: &Path, dry_run: 
         }
         if !dry_run {
             copy_into(&from, &run_dir, &["eval.csv", "config.toml"])?;
+            if from.join(PROVENANCE_JSON).is_file() {
+                copy_into(&from, &run_dir, &[PROVENANCE_JSON])?;
+            }
             let marker = AdoptedRun { from: from.clone(), last_env_step, evaluations };
             let json = serde_json::to_string_pretty(&marker).expect("a plain struct serializes");
             let path = run_dir.join(ADOPTED_JSON);

@@ -7,7 +7,8 @@
 //! [`manifest`] records every step's state in `<out>/manifest.json`, and [`local`] runs the
 //! plan on this machine with a bounded number of concurrent jobs, skipping what is done and
 //! resuming what was interrupted; [`adopt`] counts the finished runs of a record (the curves
-//! kept in git) as done. [`slurm`] writes the same plan as Slurm job arrays, one per
+//! kept in git) as done, and [`adopted_weights`] says whether they were trained on the skills
+//! this grid's pretraining holds. [`slurm`] writes the same plan as Slurm job arrays, one per
 //! stage, whose tasks keep the same skip and resume rules and report their states through
 //! [`states`].
 //!
@@ -15,6 +16,7 @@
 //! libtorch nor MuJoCo.
 
 pub mod adopt;
+pub mod adopted_weights;
 mod child;
 pub mod grid;
 pub mod local;
@@ -28,6 +30,7 @@ pub mod states;
 pub mod status;
 
 pub use adopt::{AdoptError, AdoptedRun, Adoption, adopt_finished_runs};
+pub use adopted_weights::{AdoptedWeights, WeightsCheck, check_adopted_weights};
 pub use grid::{Dataset, GridSpec, Method, Preset, UnknownName};
 pub use local::{LocalError, LocalOptions, Summary, check_thread_budget, run_local};
 pub use manifest::{Manifest, State, StepRecord};

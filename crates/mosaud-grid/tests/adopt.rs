@@ -2,7 +2,10 @@
 //! run folder gets, and that the status rule then counts them as done.
 
 use mosaud_grid::adopt::ADOPTED_JSON;
-use mosaud_grid::{AdoptedRun, Dataset, GridSpec, Status, adopt_finished_runs, expand, status};
+use mosaud_grid::{
+    AdoptedRun, Dataset, DoneWhen, GridSpec, Status, WeightsCheck, adopt_finished_runs, check_adopted_weights, expand,
+    status,
+};
 use std::path::Path;
 
 fn write(path: &Path, text: &str) {
@@ -84,4 +87,42 @@ fn a_missing_record_or_a_broken_curve_is_an_error_naming_the_file() {
     write(&record.join("kitchen-complete/supe-seed1/eval.csv"), "env_step,return\n5000,0\nx,1\n");
     let e = adopt_finished_runs(&plan, &record, work.path(), false).unwrap_err().to_string();
     assert!(e.contains("supe-seed1/eval.csv") && e.contains("row 2"), "{e}");
+}
+
+#[test]
+fn adopted_runs_are_compared_with_the_skill_weights_pretrained_here() {
+    let work = tempfile::tempdir().unwrap();
+    let record = work.path().join("record");
+    record_run(&record, "supe-seed1", 1, 60_000);
+    record_run(&record, "mosaud-seed1", 1, 60_000);
+    let provenance = r#"{"skills_weights_sha256": "aaaa1111", "dataset_fingerprint": "ff"}"#;
+    write(&record.join("kitchen-complete/supe-seed1/provenance.json"), provenance);
+    let mut spec = GridSpec::new("results/figure1");
+    spec.datasets = vec![Dataset::Complete];
+    spec.seeds = vec![1];
+    let plan = expand(&spec).unwrap();
+    adopt_finished_runs(&plan, &record, work.path(), false).unwrap();
+    let run = work.path().join("results/figure1/kitchen-complete/supe-seed1");
+    assert_eq!(std::fs::read_to_string(run.join("provenance.json")).unwrap(), provenance, "copied as is");
+
+    let DoneWhen::SkillSteps { dir, steps } = &plan.step("pretrain-kitchen-complete-seed1").unwrap().done_when else {
+        panic!("a pretraining step waits for skill steps")
+    };
+    let skills = work.path().join(dir).join("checkpoint.json");
+    let checks = |weights: &str, at: u64| {
+        write(&skills, &format!(r#"{{"step": {at}, "weights_sha256": "{weights}"}}"#));
+        let c = check_adopted_weights(&plan, work.path()).unwrap();
+        c.into_iter().map(|c| (c.step, c.check)).collect::<Vec<_>>()
+    };
+    let (supe, mosaud) =
+        ("online-kitchen-complete-supe-seed1".to_string(), "online-kitchen-complete-mosaud-seed1".to_string());
+    let unknown = (mosaud, WeightsCheck::RecordUnknown);
+    assert_eq!(checks("aaaa1111", *steps), vec![(supe.clone(), WeightsCheck::Same), unknown.clone()]);
+    assert_eq!(checks("aaaa1111", steps - 1000), vec![(supe.clone(), WeightsCheck::NotPrepared), unknown.clone()]);
+    let differs = WeightsCheck::Differs { record: "aaaa1111".into(), here: "bbbb2222".into() };
+    assert_eq!(checks("bbbb2222", *steps), vec![(supe.clone(), differs), unknown]);
+
+    write(&skills, r#"{"step": 25000}"#);
+    let e = check_adopted_weights(&plan, work.path()).unwrap_err().to_string();
+    assert!(e.contains("checkpoint.json") && e.contains("weights_sha256"), "{e}");
 }

@@ -1,8 +1,9 @@
 //! The markdown table beside the figure: per dataset and method the seeds found, the return
 //! and the area under the curve at the dataset's common env step (mean over seeds with its
 //! 95% percentile-bootstrap interval), the env steps to reach 1, 2 and 3 tasks, the last
-//! env step reached and the skill pretraining the runs used (shared by the seeds or one per
-//! seed); then the missing and the unfinished runs.
+//! env step reached, the skill pretraining the runs used (shared by the seeds or one per
+//! seed) and the skill weights each seed's run was trained on; then the missing and the
+//! unfinished runs.
 //!
 //! A grid still running has curves of different lengths; comparing each run at its own last
 //! evaluation would compare a run at 40k steps with one at 60k. So the return and the area
@@ -44,12 +45,46 @@ pub struct TableRow {
     pub last_env_step: (u64, u64),
     /// The skill pretraining folders the seeds used, distinct, in seed order.
     pub pretrainings: Vec<String>,
+    /// Each seed with the skill weights' SHA-256 its run used (`None`: unknown), in seed order.
+    pub skills_weights: Vec<(u64, Option<String>)>,
 }
 
 impl TableRow {
     /// See [`pretraining_cell`].
     pub fn pretraining_cell(&self) -> String {
         pretraining_cell(&self.pretrainings, self.seeds)
+    }
+
+    /// See [`weights_cell`].
+    pub fn weights_cell(&self) -> String {
+        weights_cell(&self.skills_weights)
+    }
+}
+
+/// The skill weights of the seeds: `8592fde9` (the first 8 hex digits; one seed, or `(all)`
+/// when every seed's run used them), else each distinct value with its seeds, e.g.
+/// `8592fde9 (seeds 2, 3), unknown (seed 1)`; `–` without seeds.
+pub fn weights_cell(weights: &[(u64, Option<String>)]) -> String {
+    let mut groups: Vec<(String, Vec<u64>)> = Vec::new();
+    for (seed, w) in weights {
+        let name = w.as_deref().map_or("unknown".to_string(), |h| h.chars().take(8).collect());
+        match groups.iter_mut().find(|(n, _)| *n == name) {
+            Some((_, seeds)) => seeds.push(*seed),
+            None => groups.push((name, vec![*seed])),
+        }
+    }
+    match groups.as_slice() {
+        [] => "–".into(),
+        [(name, seeds)] if seeds.len() == 1 => name.clone(),
+        [(name, _)] if name != "unknown" => format!("{name} (all)"),
+        _ => {
+            let part = |(name, seeds): &(String, Vec<u64>)| {
+                let list: Vec<String> = seeds.iter().map(u64::to_string).collect();
+                let noun = if seeds.len() == 1 { "seed" } else { "seeds" };
+                format!("{name} ({noun} {})", list.join(", "))
+            };
+            groups.iter().map(part).collect::<Vec<_>>().join(", ")
+        }
     }
 }
 
@@ -120,6 +155,7 @@ pub fn row(dataset: &DatasetRuns, method: &MethodRuns, at: u64) -> TableRow {
         reach,
         last_env_step,
         pretrainings,
+        skills_weights: method.runs.iter().map(|r| (r.seed, r.skills_weights.clone())).collect(),
     }
 }
 
@@ -151,10 +187,15 @@ pub fn figure_table(grid: &GridRuns) -> String {
          for every method alike; – before a planner has acted. Env steps to k tasks: the first evaluation with a \
          return of k or more on each run's whole curve, mean over the seeds that reached it (k/n reached). \
          Skill pretraining: the `pretrain.out_dir` the runs used (one for all seeds with \
-         `--share-pretraining`; kitchen-partial's runs use kitchen-mixed's, the same episodes).\n\n\
+         `--share-pretraining`; kitchen-partial's runs use kitchen-mixed's, the same episodes). \
+         Skill weights: the first 8 hex digits of the SHA-256 of the skill weights each seed's run was \
+         trained on (from its checkpoint, or the record's `provenance.json`); one pretraining folder with \
+         two values means the pretraining ran again in between (after a lost machine); unknown: a run \
+         copied into the record before it kept `provenance.json`.\n\n\
          | dataset | method | seeds | compared at env step | return (mean [95% CI]) | AUC (mean [95% CI]) \
-         | AUC after switch-on | env steps to 1 task | to 2 tasks | to 3 tasks | last env step | skill pretraining |\n\
-         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n"
+         | AUC after switch-on | env steps to 1 task | to 2 tasks | to 3 tasks | last env step | skill pretraining \
+         | skill weights |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|\n"
     );
     for r in table_rows(grid) {
         let reach: Vec<String> = r
@@ -171,7 +212,7 @@ pub fn figure_table(grid: &GridRuns) -> String {
         };
         let cell = |t: &str| t.replace('|', "\\|");
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {last} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {last} | {} | {} |\n",
             cell(&r.dataset),
             cell(&r.method),
             r.seeds,
@@ -180,7 +221,8 @@ pub fn figure_table(grid: &GridRuns) -> String {
             interval_cell(r.auc),
             interval_cell(r.auc_after_switch_on),
             reach.join(" | "),
-            cell(&r.pretraining_cell())
+            cell(&r.pretraining_cell()),
+            cell(&r.weights_cell())
         ));
     }
     let source = if grid.from_manifest {
@@ -213,6 +255,20 @@ mod tests {
         assert_eq!(pretraining_cell(&p(&["m/pretrain-seed1"]), 3), "m/pretrain-seed1 (shared)");
         assert_eq!(pretraining_cell(&p(&["a", "b", "c"]), 3), "one per seed");
         assert_eq!(pretraining_cell(&p(&["a", "b"]), 3), "a, b");
+    }
+
+    #[test]
+    fn the_weights_cell_groups_the_seeds_by_weights() {
+        let (a, b) = (Some("8592fde99a2b".to_string()), Some("596cfbaea62b".to_string()));
+        assert_eq!(weights_cell(&[]), "–");
+        assert_eq!(weights_cell(&[(1, a.clone())]), "8592fde9");
+        assert_eq!(weights_cell(&[(1, None)]), "unknown");
+        assert_eq!(weights_cell(&[(1, a.clone()), (2, a.clone())]), "8592fde9 (all)");
+        assert_eq!(weights_cell(&[(1, None), (2, None)]), "unknown (seeds 1, 2)");
+        assert_eq!(
+            weights_cell(&[(1, None), (2, a.clone()), (3, b), (4, a)]),
+            "unknown (seed 1), 8592fde9 (seeds 2, 4), 596cfbae (seed 3)"
+        );
     }
 
     #[test]

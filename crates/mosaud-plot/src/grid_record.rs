@@ -1,6 +1,6 @@
-//! A grid's record: the small files the figure is drawn from (each run's `eval.csv` and
-//! `config.toml`, and the grid's `manifest.json`), copied into another folder in the same
-//! layout. A results folder holds checkpoints and replays of many megabytes and lives outside
+//! A grid's record: the small files the figure is drawn from (each run's `eval.csv`,
+//! `config.toml` and `provenance.json`, the skill weights it was trained on, and the grid's
+//! `manifest.json`), copied into another folder in the same layout. A results folder holds checkpoints and replays of many megabytes and lives outside
 //! version control; the record is a few kilobytes per run and can be committed beside the
 //! figure, so that `mosaud figure --runs <record>` redraws it (and recomputes its table) after
 //! the results folder is gone.
@@ -8,6 +8,7 @@
 use crate::PlotError;
 use crate::grid_manifest::MANIFEST_FILE;
 use crate::grid_runs::{CONFIG_FILE, GridRun, GridRuns};
+use crate::run_provenance::{PROVENANCE_FILE, provenance_json};
 use crate::runs::EVAL_FILE;
 use std::path::{Path, PathBuf};
 
@@ -40,20 +41,23 @@ pub fn copy_grid_record(grid: &GridRuns, dest: &Path) -> Result<Vec<PathBuf>, Pl
         refuse_shorter_curve(run, &to.join(EVAL_FILE))?;
     }
     let mut written = Vec::new();
-    let mut copy = |from: PathBuf, to: PathBuf| -> Result<(), PlotError> {
-        let bytes = std::fs::read(&from).map_err(|source| PlotError::Read { path: from.clone(), source })?;
-        mosaud_base::atomic::atomic_write(&to, &bytes)?;
+    let mut write = |to: PathBuf, bytes: &[u8]| -> Result<(), PlotError> {
+        mosaud_base::atomic::atomic_write(&to, bytes)?;
         written.push(to);
         Ok(())
     };
+    let read = |from: PathBuf| std::fs::read(&from).map_err(|source| PlotError::Read { path: from, source });
     for (run, to) in &runs {
-        copy(run.dir.join(EVAL_FILE), to.join(EVAL_FILE))?;
+        write(to.join(EVAL_FILE), &read(run.dir.join(EVAL_FILE))?)?;
         if run.dir.join(CONFIG_FILE).is_file() {
-            copy(run.dir.join(CONFIG_FILE), to.join(CONFIG_FILE))?;
+            write(to.join(CONFIG_FILE), &read(run.dir.join(CONFIG_FILE))?)?;
+        }
+        if let Some(bytes) = provenance_json(&run.dir).map_err(PlotError::Invalid)? {
+            write(to.join(PROVENANCE_FILE), &bytes)?;
         }
     }
     if grid.dir.join(MANIFEST_FILE).is_file() {
-        copy(grid.dir.join(MANIFEST_FILE), dest.join(MANIFEST_FILE))?;
+        write(dest.join(MANIFEST_FILE), &read(grid.dir.join(MANIFEST_FILE))?)?;
     }
     Ok(written)
 }
@@ -97,16 +101,26 @@ mod tests {
         run(&grid_dir, "kitchen-mixed", "supe-seed1", "env_step,skill_step,return\n0,1,0\n5000,1251,1.5\n");
         run(&grid_dir, "kitchen-mixed", "supe-seed2", "env_step,skill_step,return\n0,1,0.5\n");
         std::fs::create_dir_all(grid_dir.join("kitchen-mixed/pretrain-seed1")).unwrap();
+        let checkpoint = grid_dir.join("kitchen-mixed/supe-seed1/checkpoint");
+        std::fs::create_dir_all(&checkpoint).unwrap();
+        let json = r#"{"env_step":5000,"provenance":{"skills_weights_sha256":"8592fde9aa"}}"#;
+        std::fs::write(checkpoint.join("checkpoint.json"), json).unwrap();
         let grid = load_grid(&grid_dir).unwrap();
         let written = copy_grid_record(&grid, &dest).unwrap();
-        assert_eq!(written.len(), 4, "{written:?}");
+        assert_eq!(written.len(), 5, "{written:?}");
         assert!(!dest.join("kitchen-mixed/supe-seed1/online_state.bin").exists());
+        assert!(!dest.join("kitchen-mixed/supe-seed1/checkpoint").exists());
+        assert!(!dest.join("kitchen-mixed/supe-seed2").join(PROVENANCE_FILE).exists(), "none without a checkpoint");
         assert!(!dest.join("kitchen-mixed/pretrain-seed1").exists());
         let again = load_grid(&dest).unwrap();
         assert_eq!(again.datasets.len(), 1);
         let (a, b) = (&grid.datasets[0].methods[0], &again.datasets[0].methods[0]);
         assert_eq!(a.curves(), b.curves());
         assert_eq!(a.planner_starts(), b.planner_starts());
+        let weights =
+            |m: &crate::grid_runs::MethodRuns| m.runs.iter().map(|r| r.skills_weights.clone()).collect::<Vec<_>>();
+        assert_eq!(weights(b), vec![Some("8592fde9aa".to_string()), None], "the record keeps the weights");
+        assert_eq!(weights(a), weights(b));
 
         let e = copy_grid_record(&grid, &grid_dir).unwrap_err().to_string();
         assert!(e.contains("the grid's own folder"), "{e}");

@@ -11,6 +11,7 @@
 use crate::grid_manifest::{ExpectedRun, MANIFEST_FILE, read_manifest};
 pub use crate::run_config::{CONFIG_FILE, Planner};
 use crate::run_config::{RunConfig, read_run_config};
+use crate::run_provenance::skills_weights_sha256;
 use crate::runs::EVAL_FILE;
 use crate::{EvalPoint, PlotError, read_eval_csv};
 use std::path::{Path, PathBuf};
@@ -32,6 +33,9 @@ pub struct GridRun {
     /// The skill pretraining the run used (`pretrain.out_dir`, its last two components:
     /// `kitchen-mixed/pretrain-seed1`); `None` without a readable config.toml.
     pub pretraining: Option<String>,
+    /// The SHA-256 (hex) of the skill weights the run used ([`crate::run_provenance`]);
+    /// `None` when unknown (a record copied before it kept `provenance.json`).
+    pub skills_weights: Option<String>,
 }
 
 impl GridRun {
@@ -135,7 +139,11 @@ fn read_run(dir: &Path, seed: u64, notes: &mut Vec<String>) -> Found {
         RunConfig::default()
     });
     let RunConfig { planner, pretraining } = config;
-    Found::Run(GridRun { seed, dir: dir.to_path_buf(), points, planner, pretraining })
+    let skills_weights = skills_weights_sha256(dir).unwrap_or_else(|e| {
+        notes.push(format!("{e}: its skill weights are shown as unknown"));
+        None
+    });
+    Found::Run(GridRun { seed, dir: dir.to_path_buf(), points, planner, pretraining, skills_weights })
 }
 
 /// The sub-folders of `dir`, by name (unreadable entries are skipped).

@@ -14,7 +14,8 @@
 //! [`grid_manifest`], or inferred from the folders), [`bootstrap`] computes the 95%
 //! percentile-bootstrap intervals over seeds, and [`figure_table`] writes the figure's
 //! markdown table. [`grid_record`] copies the few files the figure is drawn from into a
-//! folder that can be committed, from which the figure redraws.
+//! folder that can be committed, from which the figure redraws; [`run_provenance`] tells which
+//! skill weights each run used.
 //!
 //! Text is rendered from DejaVu Sans, a TrueType font embedded in the binary and registered
 //! with plotters' `ab_glyph` renderer ([`font`]), because a fresh machine has no system
@@ -37,6 +38,7 @@ pub mod grid_manifest;
 pub mod grid_record;
 pub mod grid_runs;
 pub mod run_config;
+pub mod run_provenance;
 pub mod runs;
 pub mod summary;
 
