@@ -33,7 +33,8 @@ Examples:
   # elsewhere, under another name (writes plots/fig1.png, plots/fig1.svg, plots/fig1.md)
   mosaud figure --runs results/figure1 --out plots/fig1.png
 
-  # the figure in docs/, with its record (each run's eval.csv and config.toml) to commit beside it
+  # the figure in docs/, with its record (each run's eval.csv, config.toml, provenance.json) to commit
+  # beside it; drawn from the record after the copy
   mosaud figure --runs results/figure1 --out docs/figure1.png --copy-runs docs/figure1-runs
   mosaud figure --runs docs/figure1-runs --out /tmp/figure1.png    # redrawn from the record alone";
 
@@ -49,11 +50,12 @@ pub struct FigureArgs {
     /// PATH.svg and PATH.md (folders are created). Default: DIR/figure1.png.
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
-    /// Also copy the files the figure is drawn from (each drawn run's eval.csv and config.toml,
-    /// and manifest.json) into DIR, in the grid's layout: a few kilobytes per run, to keep in
-    /// version control beside the figure, from which `mosaud figure --runs DIR` redraws it
-    /// when the results folder (checkpoints, replays) is gone. Refused, with nothing copied,
-    /// when a run's curve in DIR is longer than the grid's (a run started again).
+    /// Also copy the files the figure is drawn from (each drawn run's eval.csv, config.toml and
+    /// provenance.json, the skill weights it was trained on, and manifest.json) into DIR, in
+    /// the grid's layout: a few kilobytes per run, to keep in version control beside the
+    /// figure, from which `mosaud figure --runs DIR` redraws it when the results folder
+    /// (checkpoints, replays) is gone. A run whose curve in DIR is longer than the grid's (a
+    /// run started again) keeps DIR's files. The figure and table are then drawn from DIR.
     #[arg(long, value_name = "DIR")]
     copy_runs: Option<PathBuf>,
 }
@@ -85,16 +87,26 @@ pub fn run(args: &FigureArgs) -> Result<()> {
     if stem.file_name().is_none() {
         bail!("--out {}: name a file, e.g. --out plots/figure1.png", out.display());
     }
-    let grid = load_grid(&args.runs).map_err(|e| anyhow::anyhow!("--runs: {e}"))?;
+    let mut grid = load_grid(&args.runs).map_err(|e| anyhow::anyhow!("--runs: {e}"))?;
+    if let Some(dest) = &args.copy_runs {
+        // The figure is drawn from the record after the copy, so that the two agree where
+        // the record keeps a longer curve than the grid has.
+        let copy = copy_grid_record(&grid, dest).map_err(|e| anyhow::anyhow!("--copy-runs: {e}"))?;
+        println!("copied the record ({} files) to {}", copy.written.len(), dest.display());
+        for k in &copy.kept {
+            println!(
+                "  kept the record's {}: {} evaluations there, {} in the grid (a run started again?); \
+                 it is copied once the grid's run has caught up",
+                k.run, k.record_evaluations, k.grid_evaluations
+            );
+        }
+        grid = load_grid(dest).map_err(|e| anyhow::anyhow!("--copy-runs: {e}"))?;
+    }
     let (png, svg, md) = (with_ext(&stem, "png"), with_ext(&stem, "svg"), with_ext(&stem, "md"));
     draw_figure(&png, &svg, &Figure::of(&grid))?;
     let table = figure_table(&grid);
     mosaud_base::atomic::atomic_write(&md, table.as_bytes())?;
     println!("wrote {}, {} and {}", png.display(), svg.display(), md.display());
-    if let Some(dest) = &args.copy_runs {
-        let files = copy_grid_record(&grid, dest).map_err(|e| anyhow::anyhow!("--copy-runs: {e}"))?;
-        println!("copied the record ({} files) to {}", files.len(), dest.display());
-    }
     println!();
     print!("{table}");
     Ok(())

@@ -82,3 +82,26 @@ fn a_bad_out_and_an_empty_folder_are_refused() {
     );
     assert!(!tmp.path().join("figure1.png").exists(), "nothing written on an error");
 }
+
+#[test]
+fn with_copy_runs_the_figure_is_drawn_from_the_record_which_keeps_a_longer_curve() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (grid, record) = (tmp.path().join("grid"), tmp.path().join("record"));
+    run(&grid, "supe", 1, &[0.0, 1.0, 2.0]);
+    run(&grid, "mosaud", 1, &[0.0, 1.0]); // started again: shorter than the record's
+    run(&record, "mosaud", 1, &[0.0, 1.0, 2.0, 3.0]);
+    let out = tmp.path().join("fig.png");
+    let args = ["figure", "--runs", grid.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    let (ok, stdout, stderr) = mosaud(&[&args[..], &["--copy-runs", record.to_str().unwrap()]].concat());
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("kept the record's kitchen-mixed/mosaud-seed1: 4 evaluations there, 2 in the grid"),
+        "{stdout}"
+    );
+    let md = std::fs::read_to_string(tmp.path().join("fig.md")).unwrap();
+    // The record's mosaud curve reaches 15000, the grid's SUPE 10000: the common step is 10000.
+    assert!(md.contains("| kitchen-mixed | mosaud | 1 | 10000 | 2.00 [2.00, 2.00] |"), "{md}");
+    let kept = std::fs::read_to_string(record.join("kitchen-mixed/mosaud-seed1/eval.csv")).unwrap();
+    assert!(kept.contains("\n15000,"), "the record's curve stays: {kept}");
+    assert!(record.join("kitchen-mixed/supe-seed1/eval.csv").is_file(), "the other run is copied");
+}

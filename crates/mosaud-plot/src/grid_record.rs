@@ -1,22 +1,41 @@
 //! A grid's record: the small files the figure is drawn from (each run's `eval.csv`,
 //! `config.toml` and `provenance.json`, the skill weights it was trained on, and the grid's
-//! `manifest.json`), copied into another folder in the same layout. A results folder holds checkpoints and replays of many megabytes and lives outside
-//! version control; the record is a few kilobytes per run and can be committed beside the
-//! figure, so that `mosaud figure --runs <record>` redraws it (and recomputes its table) after
-//! the results folder is gone.
+//! `manifest.json`), copied into another folder in the same layout. A results folder holds
+//! checkpoints and replays of many megabytes and lives outside version control; the record is
+//! a few kilobytes per run and can be committed beside the figure, so that
+//! `mosaud figure --runs <record>` redraws it (and recomputes its table) after the results
+//! folder is gone. A copy never shortens a curve the record has.
 
 use crate::PlotError;
 use crate::grid_manifest::MANIFEST_FILE;
-use crate::grid_runs::{CONFIG_FILE, GridRun, GridRuns};
+use crate::grid_runs::{CONFIG_FILE, GridRuns};
 use crate::run_provenance::{PROVENANCE_FILE, provenance_json};
 use crate::runs::EVAL_FILE;
 use std::path::{Path, PathBuf};
 
-/// Copies the record of `grid` (loaded from `grid.dir`) into `dest`, atomically file by file,
-/// and returns the files written. Only the runs with a curve are copied; files already in
-/// `dest` for other runs are left alone. `dest` must not be the grid's own folder, and no
-/// run's curve in `dest` may be longer than the grid's (then nothing is written).
-pub fn copy_grid_record(grid: &GridRuns, dest: &Path) -> Result<Vec<PathBuf>, PlotError> {
+/// A run whose curve in the record is longer than the grid's, left as the record has it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct KeptRun {
+    /// `<dataset>/<method>-seed<S>`.
+    pub run: String,
+    pub record_evaluations: usize,
+    pub grid_evaluations: usize,
+}
+
+/// What [`copy_grid_record`] did.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct RecordCopy {
+    pub written: Vec<PathBuf>,
+    pub kept: Vec<KeptRun>,
+}
+
+/// Copies the record of `grid` (loaded from `grid.dir`) into `dest`, atomically file by file.
+/// Only the runs with a curve are copied; files already in `dest` for other runs are left
+/// alone, and so is a run whose curve in `dest` is longer than the grid's (listed in `kept`):
+/// a run started again from env step 0, its checkpoint lost with a machine, would otherwise
+/// replace the longer curve, which may be the only copy left. `dest` must not be the grid's
+/// own folder.
+pub fn copy_grid_record(grid: &GridRuns, dest: &Path) -> Result<RecordCopy, PlotError> {
     let same = |a: &Path, b: &Path| match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
         (Ok(a), Ok(b)) => a == b,
         _ => a == b,
@@ -27,58 +46,44 @@ pub fn copy_grid_record(grid: &GridRuns, dest: &Path) -> Result<Vec<PathBuf>, Pl
             dest.display()
         )));
     }
-    // Each run with its folder in the record.
-    let mut runs: Vec<(&GridRun, PathBuf)> = Vec::new();
-    for dataset in &grid.datasets {
-        for method in &dataset.methods {
-            for run in &method.runs {
-                runs.push((run, dest.join(&dataset.dataset).join(format!("{}-seed{}", method.method, run.seed))));
-            }
-        }
-    }
-    // Nothing is written if some run's curve in the record is ahead of the grid's.
-    for (run, to) in &runs {
-        refuse_shorter_curve(run, &to.join(EVAL_FILE))?;
-    }
-    let mut written = Vec::new();
+    let mut copy = RecordCopy::default();
     let mut write = |to: PathBuf, bytes: &[u8]| -> Result<(), PlotError> {
         mosaud_base::atomic::atomic_write(&to, bytes)?;
-        written.push(to);
+        copy.written.push(to);
         Ok(())
     };
     let read = |from: PathBuf| std::fs::read(&from).map_err(|source| PlotError::Read { path: from, source });
-    for (run, to) in &runs {
-        write(to.join(EVAL_FILE), &read(run.dir.join(EVAL_FILE))?)?;
-        if run.dir.join(CONFIG_FILE).is_file() {
-            write(to.join(CONFIG_FILE), &read(run.dir.join(CONFIG_FILE))?)?;
-        }
-        if let Some(bytes) = provenance_json(&run.dir).map_err(PlotError::Invalid)? {
-            write(to.join(PROVENANCE_FILE), &bytes)?;
+    for dataset in &grid.datasets {
+        for method in &dataset.methods {
+            for run in &method.runs {
+                let name = format!("{}/{}-seed{}", dataset.dataset, method.method, run.seed);
+                let to = dest.join(&name);
+                let record_evaluations = evaluations_in(&to.join(EVAL_FILE));
+                if record_evaluations > run.points.len() {
+                    copy.kept.push(KeptRun { run: name, record_evaluations, grid_evaluations: run.points.len() });
+                    continue;
+                }
+                write(to.join(EVAL_FILE), &read(run.dir.join(EVAL_FILE))?)?;
+                if run.dir.join(CONFIG_FILE).is_file() {
+                    write(to.join(CONFIG_FILE), &read(run.dir.join(CONFIG_FILE))?)?;
+                }
+                if let Some(bytes) = provenance_json(&run.dir).map_err(PlotError::Invalid)? {
+                    write(to.join(PROVENANCE_FILE), &bytes)?;
+                }
+            }
         }
     }
     if grid.dir.join(MANIFEST_FILE).is_file() {
         write(dest.join(MANIFEST_FILE), &read(grid.dir.join(MANIFEST_FILE))?)?;
     }
-    Ok(written)
+    Ok(copy)
 }
 
-/// An error when the record's curve `to` has more evaluations than the grid's `run` (as
-/// loaded): a run started again from env step 0 (its checkpoint lost with a machine) would
-/// otherwise replace the longer curve of the record, which may be the only copy left.
-fn refuse_shorter_curve(run: &GridRun, to: &Path) -> Result<(), PlotError> {
-    let Ok(kept) = std::fs::read_to_string(to) else { return Ok(()) };
-    let kept_rows = kept.lines().skip(1).filter(|l| !l.trim().is_empty()).count();
-    let new_rows = run.points.len();
-    if new_rows < kept_rows {
-        return Err(PlotError::Invalid(format!(
-            "{} has {kept_rows} evaluations, the grid's {} only {new_rows}: the record is ahead (a run started \
-             again?), and copying would lose its longer curve. Copy once the run has caught up, or delete the \
-             record's run folder to replace it",
-            to.display(),
-            run.dir.join(EVAL_FILE).display()
-        )));
-    }
-    Ok(())
+/// The evaluations in the record's `eval.csv` at `path` (its rows after the header; 0 when
+/// there is none).
+fn evaluations_in(path: &Path) -> usize {
+    let Ok(text) = std::fs::read_to_string(path) else { return 0 };
+    text.lines().skip(1).filter(|l| !l.trim().is_empty()).count()
 }
 
 #[cfg(test)]
@@ -106,7 +111,7 @@ mod tests {
         let json = r#"{"env_step":5000,"provenance":{"skills_weights_sha256":"8592fde9aa"}}"#;
         std::fs::write(checkpoint.join("checkpoint.json"), json).unwrap();
         let grid = load_grid(&grid_dir).unwrap();
-        let written = copy_grid_record(&grid, &dest).unwrap();
+        let written = copy_grid_record(&grid, &dest).unwrap().written;
         assert_eq!(written.len(), 5, "{written:?}");
         assert!(!dest.join("kitchen-mixed/supe-seed1/online_state.bin").exists());
         assert!(!dest.join("kitchen-mixed/supe-seed1/checkpoint").exists());
@@ -127,23 +132,26 @@ mod tests {
     }
 
     #[test]
-    fn a_longer_curve_in_the_record_is_never_replaced_by_a_shorter_one() {
+    fn a_longer_curve_in_the_record_is_kept_and_the_other_runs_are_copied() {
         let tmp = tempfile::tempdir().unwrap();
         let (grid_dir, dest) = (tmp.path().join("grid"), tmp.path().join("record"));
         let long = "env_step,skill_step,return\n0,1,0\n5000,1251,0.5\n10000,2501,1\n";
         run(&dest, "kitchen-mixed", "supe-seed1", long);
+        std::fs::write(dest.join("kitchen-mixed/supe-seed1/config.toml"), "kept").unwrap();
         run(&grid_dir, "kitchen-mixed", "supe-seed1", "env_step,skill_step,return\n0,1,0\n");
         run(&grid_dir, "kitchen-mixed", "supe-seed2", "env_step,skill_step,return\n0,1,0.5\n");
         let grid = load_grid(&grid_dir).unwrap();
-        let e = copy_grid_record(&grid, &dest).unwrap_err().to_string();
-        assert!(e.contains("supe-seed1/eval.csv has 3 evaluations") && e.contains("only 1"), "{e}");
-        assert_eq!(std::fs::read_to_string(dest.join("kitchen-mixed/supe-seed1/eval.csv")).unwrap(), long);
-        assert!(!dest.join("kitchen-mixed/supe-seed2").exists(), "nothing is copied when one run is refused");
+        let copy = copy_grid_record(&grid, &dest).unwrap();
+        let kept = KeptRun { run: "kitchen-mixed/supe-seed1".into(), record_evaluations: 3, grid_evaluations: 1 };
+        assert_eq!(copy.kept, vec![kept]);
+        let record_file = |f: &str| std::fs::read_to_string(dest.join("kitchen-mixed/supe-seed1").join(f)).unwrap();
+        assert_eq!((record_file("eval.csv").as_str(), record_file("config.toml").as_str()), (long, "kept"));
+        assert!(dest.join("kitchen-mixed/supe-seed2/eval.csv").is_file(), "the other run is copied");
 
         run(&grid_dir, "kitchen-mixed", "supe-seed1", &format!("{long}15000,3751,2\n"));
         let grid = load_grid(&grid_dir).unwrap();
-        copy_grid_record(&grid, &dest).unwrap();
-        let copied = std::fs::read_to_string(dest.join("kitchen-mixed/supe-seed1/eval.csv")).unwrap();
-        assert!(copied.ends_with("15000,3751,2\n"), "a curve that caught up is copied: {copied}");
+        assert!(copy_grid_record(&grid, &dest).unwrap().kept.is_empty());
+        assert!(record_file("eval.csv").ends_with("15000,3751,2\n"), "a curve that caught up is copied");
+        assert!(record_file("config.toml").contains("planner"), "with its config");
     }
 }
