@@ -74,9 +74,33 @@ pub fn copy_grid_record(grid: &GridRuns, dest: &Path) -> Result<RecordCopy, Plot
         }
     }
     if grid.dir.join(MANIFEST_FILE).is_file() {
-        write(dest.join(MANIFEST_FILE), &read(grid.dir.join(MANIFEST_FILE))?)?;
+        let mut manifest = read(grid.dir.join(MANIFEST_FILE))?;
+        let kept = dest.join(MANIFEST_FILE);
+        if kept.is_file() {
+            manifest = merge_manifests(&manifest, &read(kept.clone())?).map_err(|e| {
+                PlotError::Invalid(format!("{} and {}: {e}", grid.dir.join(MANIFEST_FILE).display(), kept.display()))
+            })?;
+        }
+        write(dest.join(MANIFEST_FILE), &manifest)?;
     }
     Ok(copy)
+}
+
+/// The grid's manifest with the steps that only the record's lists appended (as the record
+/// has them): a grid invoked for fewer methods or datasets since (after a lost machine, say)
+/// does not drop the record's other expected runs.
+fn merge_manifests(grid: &[u8], record: &[u8]) -> Result<Vec<u8>, String> {
+    let parse = |b: &[u8]| serde_json::from_slice::<serde_json::Value>(b).map_err(|e| format!("not JSON: {e}"));
+    let (mut grid, record) = (parse(grid)?, parse(record)?);
+    let id = |s: &serde_json::Value| s.get("id").and_then(|v| v.as_str()).map(String::from);
+    let Some(steps) = grid.get_mut("steps").and_then(|v| v.as_array_mut()) else {
+        return Err("the grid's manifest has no `steps` list".into());
+    };
+    let known: Vec<String> = steps.iter().filter_map(id).collect();
+    let extra = record.get("steps").and_then(|v| v.as_array()).into_iter().flatten();
+    steps.extend(extra.filter(|s| id(s).is_some_and(|i| !known.contains(&i))).cloned());
+    let text = serde_json::to_string_pretty(&grid).expect("a JSON value serializes");
+    Ok(format!("{text}\n").into_bytes())
 }
 
 /// The evaluations in the record's `eval.csv` at `path` (its rows after the header; 0 when
@@ -153,5 +177,16 @@ mod tests {
         assert!(copy_grid_record(&grid, &dest).unwrap().kept.is_empty());
         assert!(record_file("eval.csv").ends_with("15000,3751,2\n"), "a curve that caught up is copied");
         assert!(record_file("config.toml").contains("planner"), "with its config");
+    }
+
+    #[test]
+    fn the_records_manifest_keeps_the_steps_the_grids_lacks() {
+        let grid = br#"{"format":"mosaud-grid/1","steps":[{"id":"a","state":"running"}]}"#;
+        let record = br#"{"format":"mosaud-grid/1","steps":[{"id":"a","state":"done"},{"id":"b","state":"done"}]}"#;
+        let merged: serde_json::Value = serde_json::from_slice(&merge_manifests(grid, record).unwrap()).unwrap();
+        let steps = serde_json::json!([{"id": "a", "state": "running"}, {"id": "b", "state": "done"}]);
+        assert_eq!(merged["steps"], steps, "the grid's state wins, the record's other step stays");
+        assert!(merge_manifests(b"{}", record).unwrap_err().contains("steps"));
+        assert!(merge_manifests(grid, b"{").unwrap_err().contains("not JSON"));
     }
 }
