@@ -7,7 +7,8 @@
 
 use crate::adopt::{ADOPTED_JSON, AdoptError, AdoptedRun};
 use crate::plan::{DoneWhen, Plan, StepKind};
-use std::path::{Path, PathBuf};
+use crate::status::{CHECKPOINT_JSON, StatusError, read_json, status};
+use std::path::Path;
 
 /// The record's copy of a run's provenance: the file `mosaud figure --copy-runs` writes
 /// (`mosaud_plot::run_provenance::PROVENANCE_FILE`; this crate does not link mosaud-plot).
@@ -42,10 +43,8 @@ pub fn check_adopted_weights(plan: &Plan, workdir: &Path) -> Result<Vec<AdoptedW
         let DoneWhen::OnlineRun { run_dir, .. } = &step.done_when else { continue };
         let run_dir = workdir.join(run_dir);
         let marker = run_dir.join(ADOPTED_JSON);
-        if !marker.is_file() {
-            continue;
-        }
-        let adopted: AdoptedRun = serde_json::from_slice(&read(&marker)?)
+        let Some(meta) = read_json(&marker).map_err(from_status)? else { continue };
+        let adopted: AdoptedRun = serde_json::from_value(meta.value)
             .map_err(|e| AdoptError { path: marker.clone(), detail: format!("not an adopted-run marker: {e}") })?;
         // The copy made on adoption, else the record's own (a run adopted before records had one).
         let record =
@@ -67,7 +66,7 @@ pub fn check_adopted_weights(plan: &Plan, workdir: &Path) -> Result<Vec<AdoptedW
 }
 
 /// The weights' SHA-256 of the finished pretraining that `step` (an online step) waits for
-/// through its labels step; `None` while that pretraining has not reached its steps.
+/// through its labels step; `None` while that pretraining is not done ([`status`]'s rule).
 fn pretrained_weights(plan: &Plan, step: &crate::Step, workdir: &Path) -> Result<Option<String>, AdoptError> {
     let skills_dir = step.deps.iter().find_map(|dep| {
         let dep = plan.steps.iter().find(|s| &s.id == dep)?;
@@ -77,34 +76,25 @@ fn pretrained_weights(plan: &Plan, step: &crate::Step, workdir: &Path) -> Result
         }
     });
     let Some(skills_dir) = skills_dir else { return Ok(None) };
-    let steps = plan.steps.iter().find_map(|s| match &s.done_when {
-        DoneWhen::SkillSteps { dir, steps } if *dir == skills_dir => Some(*steps),
-        _ => None,
-    });
-    let path: PathBuf = workdir.join(&skills_dir).join("checkpoint.json");
-    if !path.is_file() {
+    let pretraining =
+        plan.steps.iter().find(|s| matches!(&s.done_when, DoneWhen::SkillSteps { dir, .. } if *dir == skills_dir));
+    let Some(pretraining) = pretraining else { return Ok(None) };
+    if !status(&pretraining.done_when, workdir).map_err(from_status)?.is_done() {
         return Ok(None);
     }
-    let value = json(&path)?;
-    let at = value.get("step").and_then(|v| v.as_u64()).unwrap_or(0);
-    if steps.is_some_and(|s| at < s) {
-        return Ok(None);
-    }
-    json_string(&path, "weights_sha256").map(Some)
+    let path = workdir.join(&skills_dir).join(CHECKPOINT_JSON);
+    let Some(meta) = read_json(&path).map_err(from_status)? else { return Ok(None) };
+    meta.str("weights_sha256").map(|s| Some(s.to_string())).map_err(from_status)
 }
 
-fn read(path: &Path) -> Result<Vec<u8>, AdoptError> {
-    std::fs::read(path).map_err(|e| AdoptError { path: path.to_path_buf(), detail: format!("cannot be read: {e}") })
+fn from_status(e: StatusError) -> AdoptError {
+    AdoptError { path: e.path, detail: e.detail }
 }
 
-fn json(path: &Path) -> Result<serde_json::Value, AdoptError> {
-    serde_json::from_slice(&read(path)?)
-        .map_err(|e| AdoptError { path: path.to_path_buf(), detail: format!("not valid JSON: {e}") })
-}
-
+/// The string `key` of the JSON file at `path` (a record's `provenance.json`).
 fn json_string(path: &Path, key: &str) -> Result<String, AdoptError> {
-    match json(path)?.get(key) {
-        Some(serde_json::Value::String(s)) => Ok(s.clone()),
-        _ => Err(AdoptError { path: path.to_path_buf(), detail: format!("has no `{key}` string") }),
-    }
+    let Some(meta) = read_json(path).map_err(from_status)? else {
+        return Err(AdoptError { path: path.to_path_buf(), detail: "cannot be read: it is gone".into() });
+    };
+    meta.str(key).map(String::from).map_err(from_status)
 }

@@ -111,9 +111,9 @@ fn labels(checkpoint_dir: &Path) -> Result<Status, StatusError> {
 }
 
 /// A parsed JSON file, for field errors that name it.
-struct Json {
+pub(crate) struct Json {
     path: PathBuf,
-    value: serde_json::Value,
+    pub(crate) value: serde_json::Value,
 }
 
 impl Json {
@@ -128,7 +128,7 @@ impl Json {
         })
     }
 
-    fn str(&self, key: &str) -> Result<&str, StatusError> {
+    pub(crate) fn str(&self, key: &str) -> Result<&str, StatusError> {
         let path = &self.path;
         self.field(key)?
             .as_str()
@@ -137,7 +137,7 @@ impl Json {
 }
 
 /// The file parsed as a JSON object, or `None` when it does not exist.
-fn read_json(path: &Path) -> Result<Option<Json>, StatusError> {
+pub(crate) fn read_json(path: &Path) -> Result<Option<Json>, StatusError> {
     let bytes = match std::fs::read(path) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
