@@ -8,7 +8,8 @@
 //! plan on this machine with a bounded number of concurrent jobs, skipping what is done and
 //! resuming what was interrupted; [`adopt`] counts the finished runs of a record (the curves
 //! kept in git) as done, and [`adopted_weights`] says whether they were trained on the skills
-//! this grid's pretraining holds. [`slurm`] writes the same plan as Slurm job arrays, one per
+//! this grid's pretraining holds; [`live_position`] reads how far a running step has logged, for
+//! the progress line. [`slurm`] writes the same plan as Slurm job arrays, one per
 //! stage, whose tasks keep the same skip and resume rules and report their states through
 //! [`states`].
 //!
@@ -19,6 +20,7 @@ pub mod adopt;
 pub mod adopted_weights;
 mod child;
 pub mod grid;
+pub mod live_position;
 pub mod local;
 pub mod manifest;
 mod overlay;

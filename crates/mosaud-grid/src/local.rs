@@ -16,9 +16,10 @@
 //!   so the next invocation never runs a step beside a leftover copy of itself.
 
 use crate::child::{append_log, finished_state, launch};
+use crate::live_position::logged_step;
 use crate::manifest::{MANIFEST_FILE, Manifest, ManifestError, State, now_unix_s};
 use crate::plan::{Plan, StepKind};
-use crate::progress::{ProgressLine, Snapshot};
+use crate::progress::{ProgressLine, snapshot};
 use crate::status::{Status, StatusError, status};
 use mosaud_base::dir_lock::{DirLock, DirLockError};
 use std::path::{Path, PathBuf};
@@ -296,32 +297,13 @@ fn look_at_running(plan: &Plan, m: &mut Manifest, running: &[Running], workdir: 
         if let Ok(s) = status(&step.done_when, workdir) {
             m.steps[r.index].progress = s;
             if let Status::Partial { at, total } = s {
-                out.push((step.id.clone(), at, total));
+                // The checkpoint is where it resumes; its log says how far it is now.
+                let logged = logged_step(&step.done_when, workdir).unwrap_or(at);
+                out.push((step.id.clone(), logged.clamp(at, total), total));
             }
         }
     }
     out
-}
-
-fn snapshot(plan: &Plan, m: &Manifest, positions: Vec<(String, u64, u64)>) -> Snapshot {
-    let mut s = Snapshot { positions, ..Snapshot::default() };
-    for (step, rec) in plan.steps.iter().zip(&m.steps) {
-        match rec.state {
-            State::Done => s.done += 1,
-            State::Running => s.running += 1,
-            State::Failed { .. } | State::Blocked { .. } => s.failed += 1,
-            State::NotStarted | State::Interrupted { .. } => s.left += 1,
-        }
-        if let crate::plan::DoneWhen::OnlineRun { max_env_steps, .. } = step.done_when {
-            s.env_steps_total += max_env_steps;
-            s.env_steps += match rec.progress {
-                Status::Done => max_env_steps,
-                Status::Partial { at, .. } => at.min(max_env_steps),
-                Status::NotStarted => 0,
-            };
-        }
-    }
-    s
 }
 
 fn verb(s: &State) -> &'static str {

@@ -5,6 +5,9 @@
 //! plain line every `MOSAUD_PROGRESS_EVERY_S` seconds ([`LineInterval`], as for `mosaud`'s
 //! own progress lines).
 
+use crate::manifest::{Manifest, State};
+use crate::plan::{DoneWhen, Plan};
+use crate::status::Status;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mosaud_base::progress_interval::LineInterval;
 use std::time::{Duration, Instant};
@@ -20,7 +23,8 @@ pub struct Snapshot {
     pub env_steps: u64,
     /// Env steps of all online runs when finished.
     pub env_steps_total: u64,
-    /// `(step id, at, total)` of the running steps whose files show a position.
+    /// `(step id, at, total)` of the running steps whose files show a position: the last
+    /// row of their log, at least their checkpoint ([`crate::live_position`]).
     pub positions: Vec<(String, u64, u64)>,
 }
 
@@ -43,6 +47,31 @@ pub fn format_duration(d: Duration) -> String {
         (0, m, s) => format!("{m}m{s:02}s"),
         (h, m, _) => format!("{h}h{m:02}m"),
     }
+}
+
+/// The counts of `m`'s states and the online runs' env steps: a finished run counts its
+/// total, a running one its entry in `positions` (the step its log has reached,
+/// [`crate::live_position`]), any other its checkpoint.
+pub fn snapshot(plan: &Plan, m: &Manifest, positions: Vec<(String, u64, u64)>) -> Snapshot {
+    let mut s = Snapshot { positions, ..Snapshot::default() };
+    for (step, rec) in plan.steps.iter().zip(&m.steps) {
+        match rec.state {
+            State::Done => s.done += 1,
+            State::Running => s.running += 1,
+            State::Failed { .. } | State::Blocked { .. } => s.failed += 1,
+            State::NotStarted | State::Interrupted { .. } => s.left += 1,
+        }
+        if let DoneWhen::OnlineRun { max_env_steps, .. } = step.done_when {
+            s.env_steps_total += max_env_steps;
+            let live = s.positions.iter().find(|(id, ..)| *id == step.id).map(|&(_, at, _)| at);
+            s.env_steps += match rec.progress {
+                Status::Done => max_env_steps,
+                Status::Partial { at, .. } => live.unwrap_or(at).min(max_env_steps),
+                Status::NotStarted => 0,
+            };
+        }
+    }
+    s
 }
 
 /// The progress line.
@@ -111,6 +140,26 @@ impl ProgressLine {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_running_online_run_counts_its_logged_position_and_an_idle_one_its_checkpoint() {
+        let mut spec = crate::GridSpec::new("out");
+        spec.datasets = vec![crate::Dataset::Complete];
+        spec.methods = crate::GridSpec::parse_methods("supe").unwrap();
+        spec.seeds = vec![1, 2];
+        let plan = crate::expand(&spec).unwrap();
+        let mut m = Manifest::new(&plan, std::path::Path::new("."));
+        let index = |id: &str| plan.steps.iter().position(|s| s.id == id).unwrap();
+        let (seed1, seed2) = (index("online-kitchen-complete-supe-seed1"), index("online-kitchen-complete-supe-seed2"));
+        let total = spec.preset.max_env_steps();
+        for k in [seed1, seed2] {
+            m.steps[k].progress = Status::Partial { at: 4_000, total };
+        }
+        m.steps[seed1].state = State::Running;
+        let s = snapshot(&plan, &m, vec![(plan.steps[seed1].id.clone(), 5_200, total)]);
+        assert_eq!((s.env_steps, s.env_steps_total), (5_200 + 4_000, 2 * total));
+        assert_eq!((s.done, s.running, s.left), (0, 1, plan.steps.len() - 1));
+    }
 
     #[test]
     fn eta_follows_the_rate_so_far() {
