@@ -92,8 +92,9 @@ fn the_smoke_grid_gives_the_figure_and_a_table_that_matches_the_csvs() {
 
     // The table, row by row, against the CSVs.
     let md = std::fs::read_to_string(out.join("figure1.md")).unwrap();
+    let (method_table, run_table) = md.split_once("### Runs").expect("a per-run section after the method table");
     let mut rows = BTreeMap::new();
-    for line in md.lines().filter(|l| l.starts_with("| kitchen-")) {
+    for line in method_table.lines().filter(|l| l.starts_with("| kitchen-")) {
         let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
         rows.insert(
             (cells[0].to_string(), cells[1].to_string()),
@@ -138,6 +139,24 @@ fn the_smoke_grid_gives_the_figure_and_a_table_that_matches_the_csvs() {
             assert_eq!(row[12], format!("{} (all)", &weights[..8]), "{row:?}");
         }
     }
+
+    // The per-run table: each run to its own last evaluation, all of them finished.
+    let mut runs_seen = 0;
+    for line in run_table.lines().filter(|l| l.starts_with("| kitchen-")) {
+        let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
+        let curve = eval_curve(&out.join(cells[0]).join(format!("{}-seed{}", cells[1], cells[2])));
+        let &(last, final_return) = curve.last().unwrap();
+        assert_eq!(cells[3], last.to_string(), "last env step: {cells:?}");
+        assert_eq!(cells[4], format!("{final_return:.1}"), "final return: {cells:?}");
+        let tail = &curve[curve.len().saturating_sub(3)..];
+        let last3 = tail.iter().map(|(_, r)| r).sum::<f64>() / tail.len() as f64;
+        assert!((lead(cells[5]) - last3).abs() <= 0.005 + 1e-9, "mean of the last 3 {last3:.4}: {cells:?}");
+        assert!((lead(cells[6]) - auc(&curve, 0, last)).abs() <= 0.005 + 1e-9, "AUC: {cells:?}");
+        assert!((lead(cells[7]) - auc(&curve, 600, last)).abs() <= 0.005 + 1e-9, "AUC after switch-on: {cells:?}");
+        assert_eq!(cells[8], "finished", "{cells:?}");
+        runs_seen += 1;
+    }
+    assert_eq!(runs_seen, 12, "one row per dataset, method and seed:\n{md}");
 
     // The record keeps each run's provenance: the pretraining's weights, as the checkpoint has it.
     let record = tmp.path().join("record");

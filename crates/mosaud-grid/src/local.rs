@@ -16,6 +16,7 @@
 //!   so the next invocation never runs a step beside a leftover copy of itself.
 
 use crate::child::{append_log, finished_state, launch};
+use crate::grid::Dataset;
 use crate::live_position::logged_step;
 use crate::manifest::{MANIFEST_FILE, Manifest, ManifestError, State, now_unix_s};
 use crate::plan::{Plan, StepKind};
@@ -43,6 +44,8 @@ pub struct LocalOptions {
     pub progress: bool,
     /// How often children and files are looked at.
     pub poll: Duration,
+    /// Datasets whose online runs start before the other datasets' (after interrupted runs).
+    pub first: Vec<Dataset>,
 }
 
 impl LocalOptions {
@@ -55,6 +58,7 @@ impl LocalOptions {
             workdir: PathBuf::from("."),
             progress: true,
             poll: Duration::from_millis(100),
+            first: Vec::new(),
         }
     }
 }
@@ -183,7 +187,7 @@ fn schedule(
         }
         let mut changed = block_dependents(plan, manifest);
         while !stopping && running.len() < opts.jobs {
-            let Some(i) = next_ready(plan, manifest) else { break };
+            let Some(i) = next_ready(plan, manifest, &opts.first) else { break };
             let step = &plan.steps[i];
             let rec = &mut manifest.steps[i];
             rec.started_unix_s = Some(now_unix_s());
@@ -235,7 +239,7 @@ fn schedule(
             }
             last_look = Instant::now();
         }
-        if running.is_empty() && (stopping || next_ready(plan, manifest).is_none()) {
+        if running.is_empty() && (stopping || next_ready(plan, manifest, &opts.first).is_none()) {
             break;
         }
         std::thread::sleep(opts.poll);
@@ -248,9 +252,12 @@ fn schedule(
 
 /// The ready step to start next: a step not yet run whose dependencies are all done, taking
 /// preparation steps (data, pretraining, labels, dynamics) before online runs, since each
-/// unblocks several runs, and online runs by seed, so that every dataset × method has its
-/// first seed (a whole, if thin, figure) before any has its second; plan order breaks ties.
-fn next_ready(plan: &Plan, m: &Manifest) -> Option<usize> {
+/// unblocks several runs; within each, steps with a checkpoint (interrupted in an earlier
+/// invocation) first, so that work already half done is finished before new work starts;
+/// then the online runs of the `first` datasets; then by seed, so that every dataset × method
+/// has its first seed (a whole, if thin, figure) before any has its second; plan order breaks
+/// ties.
+fn next_ready(plan: &Plan, m: &Manifest, first: &[Dataset]) -> Option<usize> {
     plan.steps
         .iter()
         .enumerate()
@@ -260,7 +267,9 @@ fn next_ready(plan: &Plan, m: &Manifest) -> Option<usize> {
         })
         .min_by_key(|(i, s)| {
             let online = s.kind == StepKind::Online;
-            (online, if online { s.seed } else { None }, *i)
+            let fresh = !matches!(m.steps[*i].progress, Status::Partial { .. });
+            let later = online && !first.contains(&s.dataset);
+            (online, fresh, later, if online { s.seed } else { None }, *i)
         })
         .map(|(i, _)| i)
 }

@@ -150,6 +150,59 @@ fn one_job_runs_the_preparation_first_and_every_first_seed_before_a_second() {
 }
 
 #[test]
+fn an_interrupted_run_goes_before_the_fresh_ones_even_of_a_lower_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let mosaud = fake_mosaud(dir.path(), "no-such-command:*", false);
+    let spec = smoke_grid(dir.path(), &[Dataset::Complete, Dataset::Mixed], "supe,mosaud", &[1, 2]);
+    let plan = expand(&spec).unwrap();
+    let partial = dir.path().join("out/kitchen-mixed/mosaud-seed2/checkpoint/checkpoint.json");
+    std::fs::create_dir_all(partial.parent().unwrap()).unwrap();
+    std::fs::write(&partial, r#"{"env_step": 600}"#).unwrap();
+    let summary = run_local(&plan, &options(&mosaud, 1)).unwrap();
+    assert_eq!(summary.completed.len(), plan.steps.len(), "{summary:?}");
+
+    let mut iv = intervals(&plan, &events(dir.path()));
+    iv.sort_by_key(|&(_, start, _)| start);
+    let online: Vec<&str> = iv
+        .iter()
+        .map(|(id, _, _)| id.as_str())
+        .filter(|id| plan.step(id).unwrap().kind == mosaud_grid::StepKind::Online)
+        .collect();
+    assert_eq!(online[0], "online-kitchen-mixed-mosaud-seed2", "the interrupted run first: {online:?}");
+    let seeds: Vec<u64> = online[1..].iter().map(|id| plan.step(id).unwrap().seed.unwrap()).collect();
+    assert_eq!(seeds, [1, 1, 1, 1, 2, 2, 2], "then seed by seed: {online:?}");
+}
+
+#[test]
+fn the_first_datasets_runs_go_before_the_others_after_the_interrupted_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let mosaud = fake_mosaud(dir.path(), "no-such-command:*", false);
+    let spec = smoke_grid(dir.path(), &[Dataset::Complete, Dataset::Mixed], "supe", &[1, 2]);
+    let plan = expand(&spec).unwrap();
+    let partial = dir.path().join("out/kitchen-complete/supe-seed2/checkpoint/checkpoint.json");
+    std::fs::create_dir_all(partial.parent().unwrap()).unwrap();
+    std::fs::write(&partial, r#"{"env_step": 600}"#).unwrap();
+    let mut opts = options(&mosaud, 1);
+    opts.first = vec![Dataset::Mixed];
+    assert!(run_local(&plan, &opts).unwrap().failed.is_empty());
+
+    let mut iv = intervals(&plan, &events(dir.path()));
+    iv.sort_by_key(|&(_, start, _)| start);
+    let online: Vec<&str> = iv
+        .iter()
+        .map(|(id, _, _)| id.as_str())
+        .filter(|id| plan.step(id).unwrap().kind == mosaud_grid::StepKind::Online)
+        .collect();
+    let want = [
+        "online-kitchen-complete-supe-seed2",
+        "online-kitchen-mixed-supe-seed1",
+        "online-kitchen-mixed-supe-seed2",
+        "online-kitchen-complete-supe-seed1",
+    ];
+    assert_eq!(online, want);
+}
+
+#[test]
 fn a_second_spec_in_the_same_folder_keeps_the_first_specs_steps_in_the_manifest() {
     let dir = tempfile::tempdir().unwrap();
     let mosaud = fake_mosaud(dir.path(), "no-such-command:*", false);

@@ -2,8 +2,8 @@
 //! and the area under the curve at the dataset's common env step (mean over seeds with its
 //! 95% percentile-bootstrap interval), the env steps to reach 1, 2 and 3 tasks, the last
 //! env step reached, the skill pretraining the runs used (shared by the seeds or one per
-//! seed) and the skill weights each seed's run was trained on; then the missing and the
-//! unfinished runs.
+//! seed) and the skill weights each seed's run was trained on; then every run to its own last
+//! evaluation ([`crate::run_table`]), and the missing and the unfinished runs.
 //!
 //! A grid still running has curves of different lengths; comparing each run at its own last
 //! evaluation would compare a run at 40k steps with one at 60k. So the return and the area
@@ -225,6 +225,7 @@ pub fn figure_table(grid: &GridRuns) -> String {
             cell(&r.weights_cell())
         ));
     }
+    s.push_str(&crate::run_table::run_table(grid));
     let source = if grid.from_manifest {
         format!("expected from {MANIFEST_FILE}")
     } else {

@@ -13,7 +13,7 @@
 //! runs of the grid and says which are missing (expected from its manifest, read by
 //! [`grid_manifest`], or inferred from the folders), [`bootstrap`] computes the 95%
 //! percentile-bootstrap intervals over seeds, and [`figure_table`] writes the figure's
-//! markdown table. [`grid_record`] copies the few files the figure is drawn from into a
+//! markdown table, with every run to its own last evaluation below it ([`run_table`]). [`grid_record`] copies the few files the figure is drawn from into a
 //! folder that can be committed, from which the figure redraws; [`run_provenance`] tells which
 //! skill weights each run used.
 //!
@@ -39,6 +39,7 @@ pub mod grid_record;
 pub mod grid_runs;
 pub mod run_config;
 pub mod run_provenance;
+pub mod run_table;
 pub mod runs;
 pub mod summary;
 
