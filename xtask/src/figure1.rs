@@ -44,7 +44,9 @@ pub struct Figure1Args {
     #[arg(long, default_value = "kitchen-complete,kitchen-partial,kitchen-mixed")]
     datasets: String,
     /// Comma-separated methods: supe (no planner), mosaud (CEM, the reference profile),
-    /// mosaud-tdmpc (CEM, TD-MPC's profile), mosaud-mppi (MPPI).
+    /// mosaud-tdmpc (CEM, TD-MPC's profile), mosaud-mppi (MPPI). A method with `@DATASET`
+    /// (`+` between several) runs on those datasets only, e.g.
+    /// `supe,mosaud,mosaud-mppi@kitchen-complete`.
     #[arg(long, default_value = "supe,mosaud")]
     methods: String,
     /// Steps run at once (default: the cores divided by --threads). --jobs × --threads may

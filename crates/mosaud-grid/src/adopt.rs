@@ -81,6 +81,9 @@ pub fn adopt_finished_runs(plan: &Plan, record: &Path, workdir: &Path, dry_run: 
             continue; // adopted by an earlier invocation: done
         }
         if run_dir.join("checkpoint").exists() {
+            if crate::status::status(&step.done_when, workdir).is_ok_and(|s| s.is_done()) {
+                continue; // trained here to the end: nothing to adopt, nothing left to run
+            }
             adoption.skipped.push(skip("its run folder here has a checkpoint (the run resumes from it)".into()));
             continue;
         }

@@ -147,6 +147,10 @@ pub struct Method {
     pub name: String,
     /// `KEY=VALUE` overrides given to `mosaud train` as `--set KEY=VALUE`.
     pub sets: Vec<String>,
+    /// The datasets it runs on (`--methods NAME@DATASET+DATASET`); empty: every dataset of
+    /// the grid. Absent in older manifests.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub only_on: Vec<Dataset>,
 }
 
 /// The built-in methods: name and `--set` overrides.
@@ -169,12 +173,42 @@ impl Method {
         BUILTIN
             .iter()
             .find(|(n, _)| *n == name)
-            .map(|(n, sets)| Method { name: n.to_string(), sets: sets.iter().map(|s| s.to_string()).collect() })
+            .map(|(n, sets)| Method {
+                name: n.to_string(),
+                sets: sets.iter().map(|s| s.to_string()).collect(),
+                only_on: Vec::new(),
+            })
             .ok_or_else(|| UnknownName {
                 flag: "--methods",
                 value: name.into(),
                 valid: Self::builtin_names().into_iter().map(String::from).collect(),
             })
+    }
+
+    /// A built-in method, on every dataset (`mosaud`) or on some (`mosaud-mppi@kitchen-complete`,
+    /// `mosaud@kitchen-mixed+kitchen-partial`).
+    pub fn parse(item: &str) -> Result<Self, UnknownName> {
+        let (name, scope) = match item.split_once('@') {
+            Some((name, scope)) => (name, Some(scope)),
+            None => (item, None),
+        };
+        let mut method = Self::builtin(name.trim())?;
+        if let Some(scope) = scope {
+            let datasets = scope.split('+').map(|d| Dataset::parse(d.trim()));
+            method.only_on = datasets.collect::<Result<_, _>>().map_err(|e| UnknownName { flag: "--methods", ..e })?;
+        }
+        Ok(method)
+    }
+
+    /// As `--methods` takes it: `mosaud`, or `mosaud-mppi@kitchen-complete`.
+    pub fn label(&self) -> String {
+        let scope: Vec<&str> = self.only_on.iter().map(|d| d.name()).collect();
+        if scope.is_empty() { self.name.clone() } else { format!("{}@{}", self.name, scope.join("+")) }
+    }
+
+    /// Whether the grid runs the method on `dataset`.
+    pub fn runs_on(&self, dataset: Dataset) -> bool {
+        self.only_on.is_empty() || self.only_on.contains(&dataset)
     }
 
     /// Whether the method plans with the skill dynamics model (every `online.planner` but
@@ -245,9 +279,10 @@ impl GridSpec {
         split_list(list).map(Dataset::parse).collect()
     }
 
-    /// Parses a comma-separated `--methods` list of built-in methods.
+    /// Parses a comma-separated `--methods` list of built-in methods, each on every dataset
+    /// or on the ones after its `@` ([`Method::parse`]).
     pub fn parse_methods(list: &str) -> Result<Vec<Method>, UnknownName> {
-        split_list(list).map(Method::builtin).collect()
+        split_list(list).map(Method::parse).collect()
     }
 
     /// The pretraining seed of the runs of `seed`: the seed itself, or the first seed when

@@ -12,7 +12,7 @@
 
 mod check;
 
-use crate::grid::{Dataset, GridSpec, Method};
+use crate::grid::{Dataset, GridSpec};
 use crate::overlay::overlay_config;
 use check::check;
 use serde::{Deserialize, Serialize};
@@ -119,6 +119,10 @@ pub enum PlanError {
     Duplicate { flag: &'static str, value: String },
     #[error("--threads must be at least 1")]
     NoThreads,
+    #[error(
+        "--methods {method}@{dataset}: {dataset} is not one of the grid's --datasets; add it there or drop it here"
+    )]
+    OutsideGrid { method: String, dataset: String },
 }
 
 impl Plan {
@@ -182,7 +186,11 @@ pub fn expand(spec: &GridSpec) -> Result<Plan, PlanError> {
     check(spec)?;
     let p = spec.preset;
     let t = spec.threads_per_job.to_string();
-    let any_planning = spec.methods.iter().any(Method::plans);
+    // Dynamics for a pretraining whose runs include a planning method's.
+    let needs_dynamics = |owner: Dataset| {
+        let mut users = spec.datasets.iter().filter(|&&x| spec.pretraining_dataset(x) == owner);
+        users.any(|&x| spec.methods.iter().any(|m| m.plans() && m.runs_on(x)))
+    };
     let mut steps: Vec<Step> = Vec::new();
     let mut push = |step: Step| {
         let id = step.id.clone();
@@ -231,7 +239,7 @@ pub fn expand(spec: &GridSpec) -> Result<Plan, PlanError> {
                 s.deps = vec![pre_id];
                 let labels_id = push(s);
                 let mut pre = Pretraining { seed: ps, dir: dir.clone(), labels_id, dynamics_id: None };
-                pre.dynamics_id = any_planning.then(|| {
+                pre.dynamics_id = needs_dynamics(d).then(|| {
                     let done = DoneWhen::Dynamics { dir: dir.join("dynamics"), skills_dir: skills.clone() };
                     let mut s = new_step(spec, StepKind::Dynamics, d, None, Some(ps), done);
                     s.argv = vec!["dynamics".into(), "pretrain".into(), "--config".into(), path_arg(&config)];
@@ -247,7 +255,7 @@ pub fn expand(spec: &GridSpec) -> Result<Plan, PlanError> {
             pretrainings_of.push((d, pretrainings));
         }
         let pretrainings = &pretrainings_of.iter().find(|(o, _)| *o == owner).expect("owners come first").1;
-        for m in &spec.methods {
+        for m in spec.methods.iter().filter(|m| m.runs_on(d)) {
             for &seed in &spec.seeds {
                 let ps = spec.pretrain_seed(seed);
                 let pre = pretrainings.iter().find(|x| x.seed == ps).expect("planned above");

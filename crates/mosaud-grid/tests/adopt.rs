@@ -32,12 +32,15 @@ fn finished_runs_of_the_record_are_adopted_and_count_as_done() {
     record_run(&record, "mosaud-seed1", 1, 40_000); // unfinished
     record_run(&record, "supe-seed2", 3, 60_000); // another seed's run under this name
     record_run(&record, "mosaud-seed2", 2, 60_000); // its run folder has a checkpoint here
+    record_run(&record, "supe-seed3", 3, 60_000); // finished here: neither adopted nor left to run
     let mut spec = GridSpec::new("results/figure1");
     spec.datasets = vec![Dataset::Complete];
     spec.seeds = vec![1, 2, 3];
     let plan = expand(&spec).unwrap();
     let own = work.path().join("results/figure1/kitchen-complete/mosaud-seed2/checkpoint/checkpoint.json");
     write(&own, r#"{"env_step": 12000}"#);
+    let finished = work.path().join("results/figure1/kitchen-complete/supe-seed3/checkpoint/checkpoint.json");
+    write(&finished, r#"{"env_step": 60004}"#);
 
     let dry = adopt_finished_runs(&plan, &record, work.path(), true).unwrap();
     assert_eq!(dry.adopted, ["online-kitchen-complete-supe-seed1"]);

@@ -166,3 +166,50 @@ fn the_preparation_alone_keeps_every_step_but_the_online_runs() {
         assert!(s.deps.iter().all(|d| prep.step(d).is_some()), "{} depends on a dropped step", s.id);
     }
 }
+
+#[test]
+fn a_method_after_an_at_sign_runs_on_those_datasets_only() {
+    // Figure 1's grid with issue 16's other planners on kitchen-complete: one invocation.
+    let g = grid("supe,mosaud,mosaud-tdmpc@kitchen-complete,mosaud-mppi@kitchen-complete", true);
+    let plan = expand(&g).unwrap();
+    assert_eq!(plan.count(StepKind::Online), 3 * 2 * 3 + 2 * 3);
+    assert!(plan.step("online-kitchen-complete-mosaud-mppi-seed3").is_some());
+    assert!(plan.step("online-kitchen-mixed-mosaud-mppi-seed1").is_none());
+    assert_eq!(g.methods[3].label(), "mosaud-mppi@kitchen-complete");
+    assert_eq!(
+        GridSpec::parse_methods("mosaud@kitchen-mixed+kitchen-partial").unwrap()[0].label(),
+        "mosaud@kitchen-mixed+kitchen-partial"
+    );
+    // The runs of a scoped method are the same steps as in a grid of that dataset alone.
+    let mut alone = grid("mosaud-tdmpc", true);
+    alone.datasets = vec![Dataset::Complete];
+    let tdmpc = |p: &mosaud_grid::Plan| p.step("online-kitchen-complete-mosaud-tdmpc-seed2").unwrap().argv.clone();
+    assert_eq!(tdmpc(&plan), tdmpc(&expand(&alone).unwrap()));
+
+    // Dynamics only for the pretrainings a planning method's runs use: kitchen-partial's
+    // runs use kitchen-mixed's.
+    let only = |methods: &str| counts(&grid(methods, true))["dynamics"];
+    assert_eq!(only("supe,mosaud@kitchen-complete"), 1);
+    assert_eq!(only("supe,mosaud@kitchen-partial"), 1);
+    let plan = expand(&grid("supe,mosaud@kitchen-partial", true)).unwrap();
+    assert!(plan.step("dynamics-kitchen-mixed-seed1").is_some());
+    assert!(plan.step("online-kitchen-mixed-mosaud-seed1").is_none());
+    assert_eq!(only("supe,mosaud@kitchen-complete+kitchen-mixed"), 2);
+}
+
+#[test]
+fn a_scoped_method_outside_the_grid_or_twice_and_a_bad_name_are_refused() {
+    let mut g = grid("supe,mosaud@kitchen-mixed", true);
+    g.datasets = vec![Dataset::Complete];
+    let e = expand(&g).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "--methods mosaud@kitchen-mixed: kitchen-mixed is not one of the grid's --datasets; add it there or drop it here"
+    );
+    let twice = expand(&grid("mosaud@kitchen-mixed+kitchen-mixed", true)).unwrap_err().to_string();
+    assert!(twice.contains("--methods names `mosaud@kitchen-mixed` twice"), "{twice}");
+    let bad = GridSpec::parse_methods("supe,mosaud@kitchen-all").unwrap_err().to_string();
+    assert!(bad.starts_with("--methods `kitchen-all` is not known: use kitchen-complete"), "{bad}");
+    let bad = GridSpec::parse_methods("mosaud-x@kitchen-mixed").unwrap_err().to_string();
+    assert!(bad.starts_with("--methods `mosaud-x` is not known"), "{bad}");
+}

@@ -37,7 +37,7 @@ pub(super) fn print_plan(plan: &Plan, root: &Path, jobs: usize, cores: usize) ->
         "grid: preset {}, datasets {}, methods {}, seeds {}, pretraining {}{}",
         spec.preset,
         names(spec.datasets.iter().map(|d| d.name().to_string()).collect()),
-        names(spec.methods.iter().map(|m| m.name.clone()).collect()),
+        names(spec.methods.iter().map(mosaud_grid::Method::label).collect()),
         names(spec.seeds.iter().map(u64::to_string).collect()),
         if spec.share_pretraining { "shared by the seeds" } else { "one per seed" },
         if spec.pretraining_dataset(mosaud_grid::Dataset::Partial) == mosaud_grid::Dataset::Mixed {

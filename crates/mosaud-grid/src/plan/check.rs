@@ -1,4 +1,5 @@
-//! The spec checks of plan expansion: non-empty lists without repeats, a thread per job.
+//! The spec checks of plan expansion: non-empty lists without repeats, a method's datasets
+//! within the grid's, a thread per job.
 
 use super::PlanError;
 use crate::grid::GridSpec;
@@ -26,5 +27,11 @@ pub(super) fn check(spec: &GridSpec) -> Result<(), PlanError> {
     };
     dup("--datasets", spec.datasets.iter().map(|d| d.name().to_string()).collect())?;
     dup("--methods", spec.methods.iter().map(|m| m.name.clone()).collect())?;
+    for m in &spec.methods {
+        if let Some(d) = m.only_on.iter().find(|d| !spec.datasets.contains(d)) {
+            return Err(PlanError::OutsideGrid { method: m.name.clone(), dataset: d.name().into() });
+        }
+        dup("--methods", m.only_on.iter().map(|d| format!("{}@{}", m.name, d.name())).collect())?;
+    }
     dup("--seeds", spec.seeds.iter().map(u64::to_string).collect())
 }
