@@ -26,6 +26,7 @@ pub mod manifest;
 mod overlay;
 pub mod plan;
 pub mod progress;
+pub mod rate_window;
 pub mod shell;
 pub mod slurm;
 pub mod states;

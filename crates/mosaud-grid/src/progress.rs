@@ -1,12 +1,13 @@
 //! The scheduler's progress line on stderr (indicatif): steps done / running / left, the
 //! online runs' env steps with each running run's position, and an ETA of the online runs
-//! from the env-step rate of this invocation so far. Where stderr is not a terminal (a grid
-//! run under `nohup` into a log file), the bar draws nothing, so the same text goes out as a
-//! plain line every `MOSAUD_PROGRESS_EVERY_S` seconds ([`LineInterval`], as for `mosaud`'s
+//! from their env-step rate over the last half hour ([`RateWindow`]; since the start before
+//! that). Where stderr is not a terminal (a grid run under `nohup` into a log file), the bar
+//! draws nothing, so the same text goes out as a plain line every `MOSAUD_PROGRESS_EVERY_S` seconds ([`LineInterval`], as for `mosaud`'s
 //! own progress lines).
 
 use crate::manifest::{Manifest, State};
 use crate::plan::{DoneWhen, Plan};
+use crate::rate_window::RateWindow;
 use crate::status::Status;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mosaud_base::progress_interval::LineInterval;
@@ -28,16 +29,13 @@ pub struct Snapshot {
     pub positions: Vec<(String, u64, u64)>,
 }
 
-/// The ETA of the remaining env steps at the rate since `start` (env steps `from` then);
-/// `None` until some progress has been made.
-pub fn eta(from: u64, now: u64, total: u64, elapsed: Duration) -> Option<Duration> {
-    let gained = now.saturating_sub(from);
-    if gained == 0 || elapsed.is_zero() {
-        return None;
-    }
-    let rate = gained as f64 / elapsed.as_secs_f64();
-    Some(Duration::from_secs_f64(total.saturating_sub(now) as f64 / rate))
+/// The ETA of `remaining` env steps at `steps_per_s`; `None` without a rate (no progress yet).
+pub fn eta(remaining: u64, steps_per_s: Option<f64>) -> Option<Duration> {
+    steps_per_s.filter(|r| *r > 0.0).map(|r| Duration::from_secs_f64(remaining as f64 / r))
 }
+
+/// The span the ETA's rate is measured over.
+pub const ETA_SPAN: Duration = Duration::from_secs(30 * 60);
 
 /// `1h05m`, `12m30s`, `45s`.
 pub fn format_duration(d: Duration) -> String {
@@ -77,9 +75,8 @@ pub fn snapshot(plan: &Plan, m: &Manifest, positions: Vec<(String, u64, u64)>) -
 /// The progress line.
 pub struct ProgressLine {
     bar: ProgressBar,
-    start: Instant,
-    /// Env steps when this invocation started (set at the first snapshot).
-    first_env_steps: Option<u64>,
+    /// The online runs' env steps over the last [`ETA_SPAN`].
+    rate: RateWindow,
     /// `Some` when the bar is wanted but stderr is no terminal.
     plain: Option<LineInterval>,
 }
@@ -96,13 +93,13 @@ impl ProgressLine {
         );
         bar.enable_steady_tick(Duration::from_millis(500));
         let plain = LineInterval::for_stderr().filter(|_| visible);
-        Self { bar, start: Instant::now(), first_env_steps: None, plain }
+        Self { bar, rate: RateWindow::new(ETA_SPAN), plain }
     }
 
     /// Redraws with `s`.
     pub fn update(&mut self, s: &Snapshot) {
-        let from = *self.first_env_steps.get_or_insert(s.env_steps);
-        let message = self.message(s, from);
+        self.rate.push(Instant::now(), s.env_steps);
+        let message = self.message(s);
         if self.plain.as_mut().is_some_and(|p| p.due(Instant::now())) {
             eprintln!("{}/{} steps done, {message}", s.done, self.bar.length().unwrap_or(0));
         }
@@ -110,14 +107,14 @@ impl ProgressLine {
         self.bar.set_message(message);
     }
 
-    fn message(&self, s: &Snapshot, from: u64) -> String {
+    fn message(&self, s: &Snapshot) -> String {
         let mut m = format!("{} running, {} left", s.running, s.left);
         if s.failed > 0 {
             m.push_str(&format!(", {} failed", s.failed));
         }
         if s.env_steps_total > 0 {
             m.push_str(&format!(" | online {}/{} env steps", s.env_steps, s.env_steps_total));
-            let eta = eta(from, s.env_steps, s.env_steps_total, self.start.elapsed());
+            let eta = eta(s.env_steps_total.saturating_sub(s.env_steps), self.rate.steps_per_s());
             m.push_str(&format!(", ETA {}", eta.map_or("–".into(), format_duration)));
         }
         for (id, at, total) in &s.positions {
@@ -163,8 +160,8 @@ mod tests {
 
     #[test]
     fn eta_follows_the_rate_so_far() {
-        assert_eq!(eta(100, 100, 1000, Duration::from_secs(5)), None);
-        let e = eta(0, 250, 1000, Duration::from_secs(10)).unwrap();
+        assert_eq!(eta(900, None), None);
+        let e = eta(750, Some(25.0)).unwrap();
         assert!((e.as_secs_f64() - 30.0).abs() < 1e-9, "{e:?}");
         assert_eq!(format_duration(Duration::from_secs(3725)), "1h02m");
         assert_eq!(format_duration(Duration::from_secs(750)), "12m30s");
