@@ -149,50 +149,45 @@ fn one_job_runs_the_preparation_first_and_every_first_seed_before_a_second() {
     assert_eq!(seeds, [1, 1, 1, 1, 2, 2, 2, 2], "online runs of seed 1 first: {seeds:?}");
 }
 
-#[test]
-fn an_interrupted_run_goes_before_the_fresh_ones_even_of_a_lower_seed() {
+/// The online steps in the order one job ran them, after `run` (on `dir/out`), with the
+/// runs in `interrupted` given a checkpoint at env step 600 first.
+fn online_order(methods: &str, interrupted: &str, run: impl FnOnce(&Plan, &mut LocalOptions)) -> Vec<String> {
     let dir = tempfile::tempdir().unwrap();
     let mosaud = fake_mosaud(dir.path(), "no-such-command:*", false);
-    let spec = smoke_grid(dir.path(), &[Dataset::Complete, Dataset::Mixed], "supe,mosaud", &[1, 2]);
-    let plan = expand(&spec).unwrap();
-    let partial = dir.path().join("out/kitchen-mixed/mosaud-seed2/checkpoint/checkpoint.json");
-    std::fs::create_dir_all(partial.parent().unwrap()).unwrap();
-    std::fs::write(&partial, r#"{"env_step": 600}"#).unwrap();
-    let summary = run_local(&plan, &options(&mosaud, 1)).unwrap();
-    assert_eq!(summary.completed.len(), plan.steps.len(), "{summary:?}");
-
+    let plan = expand(&smoke_grid(dir.path(), &[Dataset::Complete, Dataset::Mixed], methods, &[1, 2])).unwrap();
+    let checkpoint = dir.path().join("out").join(interrupted).join("checkpoint/checkpoint.json");
+    std::fs::create_dir_all(checkpoint.parent().unwrap()).unwrap();
+    std::fs::write(&checkpoint, r#"{"env_step": 600}"#).unwrap();
+    let mut opts = options(&mosaud, 1);
+    run(&plan, &mut opts);
     let mut iv = intervals(&plan, &events(dir.path()));
     iv.sort_by_key(|&(_, start, _)| start);
-    let online: Vec<&str> = iv
-        .iter()
-        .map(|(id, _, _)| id.as_str())
+    iv.into_iter()
+        .map(|(id, ..)| id)
         .filter(|id| plan.step(id).unwrap().kind == mosaud_grid::StepKind::Online)
-        .collect();
+        .collect()
+}
+
+fn run_all(plan: &Plan, opts: &mut LocalOptions) {
+    let summary = run_local(plan, opts).unwrap();
+    assert_eq!(summary.completed.len(), plan.steps.len(), "{summary:?}");
+}
+
+#[test]
+fn an_interrupted_run_goes_before_the_fresh_ones_even_of_a_lower_seed() {
+    let online = online_order("supe,mosaud", "kitchen-mixed/mosaud-seed2", run_all);
     assert_eq!(online[0], "online-kitchen-mixed-mosaud-seed2", "the interrupted run first: {online:?}");
-    let seeds: Vec<u64> = online[1..].iter().map(|id| plan.step(id).unwrap().seed.unwrap()).collect();
+    let seed = |id: &String| id.rsplit_once("seed").unwrap().1.parse::<u64>().unwrap();
+    let seeds: Vec<u64> = online[1..].iter().map(seed).collect();
     assert_eq!(seeds, [1, 1, 1, 1, 2, 2, 2], "then seed by seed: {online:?}");
 }
 
 #[test]
 fn the_first_datasets_runs_go_before_the_others_after_the_interrupted_ones() {
-    let dir = tempfile::tempdir().unwrap();
-    let mosaud = fake_mosaud(dir.path(), "no-such-command:*", false);
-    let spec = smoke_grid(dir.path(), &[Dataset::Complete, Dataset::Mixed], "supe", &[1, 2]);
-    let plan = expand(&spec).unwrap();
-    let partial = dir.path().join("out/kitchen-complete/supe-seed2/checkpoint/checkpoint.json");
-    std::fs::create_dir_all(partial.parent().unwrap()).unwrap();
-    std::fs::write(&partial, r#"{"env_step": 600}"#).unwrap();
-    let mut opts = options(&mosaud, 1);
-    opts.first = vec![Dataset::Mixed];
-    assert!(run_local(&plan, &opts).unwrap().failed.is_empty());
-
-    let mut iv = intervals(&plan, &events(dir.path()));
-    iv.sort_by_key(|&(_, start, _)| start);
-    let online: Vec<&str> = iv
-        .iter()
-        .map(|(id, _, _)| id.as_str())
-        .filter(|id| plan.step(id).unwrap().kind == mosaud_grid::StepKind::Online)
-        .collect();
+    let online = online_order("supe", "kitchen-complete/supe-seed2", |plan, opts| {
+        opts.first = vec![Dataset::Mixed];
+        run_all(plan, opts);
+    });
     let want = [
         "online-kitchen-complete-supe-seed2",
         "online-kitchen-mixed-supe-seed1",
