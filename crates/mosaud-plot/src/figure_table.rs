@@ -164,6 +164,11 @@ pub fn table_rows(grid: &GridRuns) -> Vec<TableRow> {
     grid.datasets.iter().flat_map(|d| d.methods.iter().map(move |m| row(d, m, d.common_step()))).collect()
 }
 
+/// `text` as a markdown table cell (its `|` escaped).
+pub(crate) fn markdown_cell(text: &str) -> String {
+    text.replace('|', "\\|")
+}
+
 /// `1.33 [0.67, 2.00]`, or `–`.
 fn interval_cell(i: Option<Interval>) -> String {
     i.map_or("–".into(), |i| format!("{:.2} [{:.2}, {:.2}]", i.mean, i.lo, i.hi))
@@ -210,19 +215,18 @@ pub fn figure_table(grid: &GridRuns) -> String {
             (lo, hi) if lo == hi => lo.to_string(),
             (lo, hi) => format!("{lo}–{hi}"),
         };
-        let cell = |t: &str| t.replace('|', "\\|");
         s.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} | {last} | {} | {} |\n",
-            cell(&r.dataset),
-            cell(&r.method),
+            markdown_cell(&r.dataset),
+            markdown_cell(&r.method),
             r.seeds,
             r.compared_at,
             interval_cell(r.final_return),
             interval_cell(r.auc),
             interval_cell(r.auc_after_switch_on),
             reach.join(" | "),
-            cell(&r.pretraining_cell()),
-            cell(&r.weights_cell())
+            markdown_cell(&r.pretraining_cell()),
+            markdown_cell(&r.weights_cell())
         ));
     }
     s.push_str(&crate::run_table::run_table(grid));

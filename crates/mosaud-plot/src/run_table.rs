@@ -5,7 +5,7 @@
 //! curve, area after switch-on (from the dataset's earliest `online.planner_start` to the
 //! run's last evaluation, for every method alike) and whether the run has finished.
 
-use crate::figure_table::window;
+use crate::figure_table::{markdown_cell, window};
 use crate::grid_runs::{GridRun, GridRuns};
 use crate::summary::{LAST_K, area_under_curve, final_return, mean_last};
 
@@ -31,8 +31,8 @@ pub fn run_rows(grid: &GridRuns) -> Vec<RunRow> {
     for d in &grid.datasets {
         let start = d.planner_start();
         for m in &d.methods {
-            for GridRun { seed, points, .. } in &m.runs {
-                let last_env_step = points.last().map_or(0, |p| p.env_step);
+            for run @ GridRun { seed, points, .. } in &m.runs {
+                let last_env_step = run.last_env_step();
                 let unfinished =
                     grid.unfinished.iter().any(|g| g.dataset == d.dataset && g.method == m.method && g.seed == *seed);
                 rows.push(RunRow {
@@ -71,8 +71,8 @@ pub fn run_table(grid: &GridRuns) -> String {
         };
         s.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} | {state} |\n",
-            r.dataset.replace('|', "\\|"),
-            r.method.replace('|', "\\|"),
+            markdown_cell(&r.dataset),
+            markdown_cell(&r.method),
             r.seed,
             r.last_env_step,
             num(r.final_return, 1),
