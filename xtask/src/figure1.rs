@@ -44,6 +44,7 @@ pub struct Figure1Args {
     #[arg(long, default_value = "kitchen-complete,kitchen-partial,kitchen-mixed")]
     datasets: String,
     /// Comma-separated methods: supe (no planner), mosaud (CEM, the reference profile),
+    /// mosaud-noise-free (the same without the planner's output noise, a deviation),
     /// mosaud-tdmpc (CEM, TD-MPC's profile), mosaud-mppi (MPPI). A method with `@DATASET`
     /// (`+` between several) runs on those datasets only, e.g.
     /// `supe,mosaud,mosaud-mppi@kitchen-complete`.

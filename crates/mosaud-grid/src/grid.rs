@@ -154,9 +154,10 @@ pub struct Method {
 }
 
 /// The built-in methods: name and `--set` overrides.
-const BUILTIN: [(&str, &[&str]); 4] = [
+const BUILTIN: [(&str, &[&str]); 5] = [
     ("supe", &["online.planner=none"]),
     ("mosaud", &["online.planner=cem"]),
+    ("mosaud-noise-free", &["online.planner=cem", "planner.cem.output_noise_scale=0.0"]),
     ("mosaud-tdmpc", &["online.planner=cem", "planner.cem.profile=tdmpc"]),
     ("mosaud-mppi", &["online.planner=mppi"]),
 ];
@@ -168,7 +169,8 @@ impl Method {
     }
 
     /// A built-in method by name: `supe` (no planner), `mosaud` (CEM, the reference
-    /// profile), `mosaud-tdmpc` (CEM, TD-MPC's profile) or `mosaud-mppi` (MPPI).
+    /// profile), `mosaud-noise-free` (the same, executing the plan without its output noise),
+    /// `mosaud-tdmpc` (CEM, TD-MPC's profile) or `mosaud-mppi` (MPPI).
     pub fn builtin(name: &str) -> Result<Self, UnknownName> {
         BUILTIN
             .iter()
@@ -322,12 +324,12 @@ mod tests {
         let e = GridSpec::parse_datasets("kitchen-mixed,kitchen").unwrap_err().to_string();
         assert!(e.contains("--datasets") && e.contains("kitchen-partial"), "{e}");
         assert_eq!(GridSpec::parse_datasets(" kitchen-mixed ,kitchen-complete").unwrap().len(), 2);
-        let planning: Vec<bool> = GridSpec::parse_methods("supe,mosaud,mosaud-tdmpc,mosaud-mppi")
+        let planning: Vec<bool> = GridSpec::parse_methods("supe,mosaud,mosaud-noise-free,mosaud-tdmpc,mosaud-mppi")
             .unwrap()
             .iter()
             .map(Method::plans)
             .collect();
-        assert_eq!(planning, [false, true, true, true]);
+        assert_eq!(planning, [false, true, true, true, true]);
     }
 
     #[test]

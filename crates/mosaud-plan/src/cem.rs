@@ -113,7 +113,8 @@ impl Cem {
             });
         }
 
-        // Output: the centre (one elite's first step, or mean[0]) plus N(0, std[0]²), clipped.
+        // Output: the centre (one elite's first step, or mean[0]) plus N(0, (scale·std[0])²),
+        // clipped. The noise is drawn even at scale 0, so torch's generator moves as at 1.
         let last = iterations.last().expect("validate() asks for iterations ≥ 1");
         let (chosen_elite, centre) = match c.output {
             Output::EliteFirstStep => {
@@ -122,7 +123,8 @@ impl Cem {
             }
             Output::MeanSample => (None, mean.get(0)),
         };
-        let skill = (&centre + std.get(0) * Tensor::randn([z], opts)).clamp(-clip, clip);
+        let noise_std = std.get(0) * c.output_noise_scale;
+        let skill = (&centre + noise_std * Tensor::randn([z], opts)).clamp(-clip, clip);
 
         if c.warm_start {
             self.warm.keep(&mean);

@@ -16,6 +16,11 @@
 //! | `reward` | `model` (r̂ only) | same (r_ν) | **`optimistic`** (r̂ + coef·b) |
 //! | `warm_start` | false | same | **true** |
 //! | `output` | `elite_first_step` | **`mean_sample`** (Algorithm 2, line 8) | `elite_first_step` |
+//! | `output_noise_scale` | 1.0 | same | same |
+//!
+//! `output_noise_scale` is this project's switch, in neither the reference nor the paper: it
+//! scales the output noise's std (1 = as written there, 0 = the noise-free output, what
+//! TD-MPC2 executes at evaluation).
 //!
 //! Not here: when the planner takes over (env step 20,000 in the reference, every skill
 //! step in the paper) is the online loop's schedule; TD-MPC's horizon and min-std
@@ -108,6 +113,9 @@ pub struct CemConfig {
     pub warm_start: bool,
     /// Output rule.
     pub output: Output,
+    /// The output noise is N(0, (`output_noise_scale` · `std[0]`)²): 1 as in the reference
+    /// and the paper, 0 executes the centre itself (a deviation from both).
+    pub output_noise_scale: f64,
 }
 
 impl CemConfig {
@@ -133,6 +141,7 @@ impl CemConfig {
             reward: PlanReward::Model,
             warm_start: false,
             output: Output::EliteFirstStep,
+            output_noise_scale: 1.0,
         };
         match profile {
             Profile::Reference => reference,
@@ -191,6 +200,9 @@ impl CemConfig {
         }
         if !(self.discount > 0.0 && self.discount <= 1.0) {
             return bad("discount", self.discount, "must lie in (0, 1]");
+        }
+        if !(self.output_noise_scale.is_finite() && self.output_noise_scale >= 0.0) {
+            return bad("output_noise_scale", self.output_noise_scale, "must be a finite number ≥ 0");
         }
         Ok(())
     }

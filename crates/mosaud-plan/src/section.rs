@@ -48,6 +48,8 @@ pub struct CemSection {
     pub warm_start: Option<bool>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub output: Option<Output>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output_noise_scale: Option<f64>,
 }
 
 impl CemSection {
@@ -74,6 +76,7 @@ impl CemSection {
             reward: self.reward.unwrap_or(p.reward),
             warm_start: self.warm_start.unwrap_or(p.warm_start),
             output: self.output.unwrap_or(p.output),
+            output_noise_scale: self.output_noise_scale.unwrap_or(p.output_noise_scale),
         }
     }
 }
@@ -106,6 +109,7 @@ impl From<CemConfig> for CemSection {
             reward: Some(c.reward),
             warm_start: Some(c.warm_start),
             output: Some(c.output),
+            output_noise_scale: Some(c.output_noise_scale),
         }
     }
 }

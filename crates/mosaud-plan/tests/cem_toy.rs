@@ -282,3 +282,34 @@ fn min_two_needs_two_critics() {
     let mut cem = Cem::new(cfg(Profile::Tdmpc)).unwrap();
     plan(&mut cem, &r.models(), &Tensor::zeros([2], CPU), 13);
 }
+
+/// At `output_noise_scale = 0` the planner executes its centre; the noise is still drawn, so
+/// the decision and torch's generator afterwards are the same as at the reference's 1, and
+/// any other scale moves the skill off the centre by that multiple of the reference's noise.
+#[test]
+fn output_noise_scale_scales_the_noise_around_the_same_centre() {
+    let r = reach();
+    let s0 = Tensor::zeros([2], CPU);
+    let run = |scale: f64| {
+        let mut cem = Cem::new(CemConfig { output_noise_scale: scale, ..cfg(Profile::Reference) }).unwrap();
+        let _rng = torch_rng();
+        tch::manual_seed(21);
+        let (plan, trace) = cem.plan_traced(&s0, &r.models());
+        let after = Tensor::randn([4], CPU);
+        (floats(&plan.skill), floats(&trace.centre), floats(&after))
+    };
+    let (quiet, quiet_centre, quiet_after) = run(0.0);
+    let (noisy, noisy_centre, noisy_after) = run(1.0);
+    let (half, half_centre, _) = run(0.5);
+    assert_eq!(quiet_centre, noisy_centre);
+    assert_eq!(half_centre, noisy_centre);
+    assert_eq!(quiet_after, noisy_after, "scale 0 must draw the same numbers as scale 1");
+    assert_eq!(quiet, quiet_centre, "at scale 0 the skill is the centre");
+    assert_ne!(noisy, noisy_centre, "at scale 1 the reference's noise moves the skill");
+    for ((h, n), c) in half.iter().zip(&noisy).zip(&noisy_centre) {
+        // Away from the clip, half the scale is half the offset.
+        if n.abs() < 0.99 {
+            assert!((h - c - 0.5 * (n - c)).abs() < 1e-6, "half {h}, full {n}, centre {c}");
+        }
+    }
+}

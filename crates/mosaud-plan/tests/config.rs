@@ -96,6 +96,9 @@ fn out_of_range_values_name_the_key_and_the_range() {
     CemConfig { sample_clip: 1.0 - 1e-5, ..d() }.validate().unwrap();
     assert_eq!(key(CemConfig { momentum: 1.1, ..d() }), "planner.cem.momentum");
     assert_eq!(key(CemConfig { discount: 0.0, ..d() }), "planner.cem.discount");
+    assert_eq!(key(CemConfig { output_noise_scale: -0.5, ..d() }), "planner.cem.output_noise_scale");
+    assert_eq!(key(CemConfig { output_noise_scale: f64::INFINITY, ..d() }), "planner.cem.output_noise_scale");
+    CemConfig { output_noise_scale: 0.0, ..d() }.validate().unwrap();
 
     let e = CemConfig { elites: 600, ..d() }.validate().unwrap_err().to_string();
     assert_eq!(e, "`planner.cem.elites` = 600: must be at most samples + policy_trajectories = 537");

@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 /// The paper's panel order; other dataset folders follow, by name.
 pub const PANEL_ORDER: [&str; 3] = ["kitchen-mixed", "kitchen-partial", "kitchen-complete"];
 /// The order of the grid's built-in methods when there is no manifest; others follow, by name.
-pub const METHOD_ORDER: [&str; 4] = ["supe", "mosaud", "mosaud-tdmpc", "mosaud-mppi"];
+pub const METHOD_ORDER: [&str; 5] = ["supe", "mosaud", "mosaud-noise-free", "mosaud-tdmpc", "mosaud-mppi"];
 
 /// One seed of a method on a dataset, with at least one evaluation.
 #[derive(Clone, Debug, PartialEq)]
