@@ -15,4 +15,4 @@ grid() {
 }
 grid --datasets "$all" --methods supe,mosaud --prepare-only "$@" || exit $?
 grid --datasets "$all" --methods supe,mosaud,mosaud-noise-free@kitchen-complete,mosaud-tdmpc@kitchen-complete,mosaud-mppi@kitchen-complete \
-    --first kitchen-complete "$@" || exit $?
+    --first mosaud@kitchen-complete,mosaud-noise-free@kitchen-complete,kitchen-complete "$@" || exit $?

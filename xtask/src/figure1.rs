@@ -13,7 +13,7 @@ use mosaud_grid::manifest::MANIFEST_FILE;
 use mosaud_grid::shell::quote;
 use mosaud_grid::slurm::Stage;
 use mosaud_grid::states::STATES_DIR;
-use mosaud_grid::{GridSpec, LocalOptions, Preset, SlurmOptions, expand, run_local};
+use mosaud_grid::{FirstRuns, GridSpec, LocalOptions, Preset, SlurmOptions, expand, run_local};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -93,10 +93,12 @@ pub struct Figure1Args {
     /// flag finds them done and starts the runs in the order wanted.
     #[arg(long)]
     prepare_only: bool,
-    /// Comma-separated datasets whose online runs start before the others' (runs with a
-    /// checkpoint, interrupted earlier, still go first; then seed by seed), e.g.
-    /// `--first kitchen-complete` for the comparison wanted soonest. Local runs only.
-    #[arg(long, value_name = "DATASETS")]
+    /// Comma-separated online runs to start before the others, in this order: a dataset (its
+    /// every run), a method (on every dataset) or METHOD@DATASET, e.g. `--first
+    /// mosaud@kitchen-complete,kitchen-complete` for the comparison wanted soonest. Runs with
+    /// a checkpoint, interrupted earlier, still go first; each entry's runs go seed by seed.
+    /// Local runs only.
+    #[arg(long, value_name = "RUNS")]
     first: Option<String>,
 }
 
@@ -144,7 +146,7 @@ pub fn run(args: &Figure1Args) -> Result<()> {
     );
     let mut opts = LocalOptions::new(mosaud, jobs);
     opts.workdir = root;
-    opts.first = first_datasets(args.first.as_deref(), &spec)?;
+    opts.first = args.first.as_deref().map(|f| FirstRuns::parse(f, &spec)).transpose()?.unwrap_or_default();
     let s = run_local(&plan, &opts)?;
     println!(
         "{} done before, {} done now, {} failed, {} blocked, {} left",
@@ -166,20 +168,6 @@ pub fn run(args: &Figure1Args) -> Result<()> {
     }
     println!("the runs are in {}", spec.out.display());
     Ok(())
-}
-
-/// `--first`: datasets of the grid (one outside `--datasets` is refused, naming both flags).
-fn first_datasets(first: Option<&str>, spec: &GridSpec) -> Result<Vec<mosaud_grid::Dataset>> {
-    let Some(list) = first else { return Ok(Vec::new()) };
-    let first = GridSpec::parse_datasets(list).map_err(|e| mosaud_grid::UnknownName { flag: "--first", ..e })?;
-    if let Some(d) = first.iter().find(|d| !spec.datasets.contains(d)) {
-        bail!("--first {}: not one of the grid's --datasets ({})", d.name(), grid_names(spec));
-    }
-    Ok(first)
-}
-
-fn grid_names(spec: &GridSpec) -> String {
-    spec.datasets.iter().map(|d| d.name()).collect::<Vec<_>>().join(",")
 }
 
 /// `--adopt DIR`: the record's finished runs become done steps (with `dry_run`: says which would).
@@ -334,20 +322,5 @@ mod tests {
         assert!(partial_has_own_pretraining(&out));
         assert!(!partial_has_own_pretraining(&out.join("missing")));
         std::fs::remove_dir_all(&out).unwrap();
-    }
-
-    #[test]
-    fn first_takes_datasets_of_the_grid_and_names_the_flag_otherwise() {
-        let mut spec = GridSpec::new("out");
-        spec.datasets = GridSpec::parse_datasets("kitchen-complete,kitchen-mixed").unwrap();
-        assert!(first_datasets(None, &spec).unwrap().is_empty());
-        assert_eq!(first_datasets(Some("kitchen-complete"), &spec).unwrap(), [mosaud_grid::Dataset::Complete]);
-        let unknown = first_datasets(Some("kitchen-all"), &spec).unwrap_err().to_string();
-        assert!(unknown.starts_with("--first `kitchen-all` is not known"), "{unknown}");
-        let outside = first_datasets(Some("kitchen-partial"), &spec).unwrap_err().to_string();
-        assert_eq!(
-            outside,
-            "--first kitchen-partial: not one of the grid's --datasets (kitchen-complete,kitchen-mixed)"
-        );
     }
 }

@@ -19,6 +19,7 @@
 pub mod adopt;
 pub mod adopted_weights;
 mod child;
+pub mod first;
 pub mod grid;
 pub mod live_position;
 pub mod local;
@@ -34,6 +35,7 @@ pub mod status;
 
 pub use adopt::{AdoptError, AdoptedRun, Adoption, adopt_finished_runs};
 pub use adopted_weights::{AdoptedWeights, WeightsCheck, check_adopted_weights};
+pub use first::{FirstPick, FirstRuns, InvalidFirst};
 pub use grid::{Dataset, GridSpec, Method, Preset, UnknownName};
 pub use local::{LocalError, LocalOptions, Summary, check_thread_budget, run_local};
 pub use manifest::{Manifest, State, StepRecord};

@@ -16,7 +16,7 @@
 //!   so the next invocation never runs a step beside a leftover copy of itself.
 
 use crate::child::{append_log, finished_state, launch};
-use crate::grid::Dataset;
+use crate::first::FirstRuns;
 use crate::live_position::logged_step;
 use crate::manifest::{MANIFEST_FILE, Manifest, ManifestError, State, now_unix_s};
 use crate::plan::{Plan, StepKind};
@@ -44,8 +44,8 @@ pub struct LocalOptions {
     pub progress: bool,
     /// How often children and files are looked at.
     pub poll: Duration,
-    /// Datasets whose online runs start before the other datasets' (after interrupted runs).
-    pub first: Vec<Dataset>,
+    /// Online runs that start before the others, in this order (after interrupted runs).
+    pub first: FirstRuns,
 }
 
 impl LocalOptions {
@@ -58,7 +58,7 @@ impl LocalOptions {
             workdir: PathBuf::from("."),
             progress: true,
             poll: Duration::from_millis(100),
-            first: Vec::new(),
+            first: FirstRuns::default(),
         }
     }
 }
@@ -254,10 +254,10 @@ fn schedule(
 /// preparation steps (data, pretraining, labels, dynamics) before online runs, since each
 /// unblocks several runs; within each, steps with a checkpoint (interrupted in an earlier
 /// invocation) first, so that work already half done is finished before new work starts;
-/// then the online runs of the `first` datasets; then by seed, so that every dataset × method
+/// then by `first`'s rank (the `--first` runs, in their order); then by seed, so that every dataset × method
 /// has its first seed (a whole, if thin, figure) before any has its second; plan order breaks
 /// ties.
-fn next_ready(plan: &Plan, m: &Manifest, first: &[Dataset]) -> Option<usize> {
+fn next_ready(plan: &Plan, m: &Manifest, first: &FirstRuns) -> Option<usize> {
     plan.steps
         .iter()
         .enumerate()
@@ -268,8 +268,8 @@ fn next_ready(plan: &Plan, m: &Manifest, first: &[Dataset]) -> Option<usize> {
         .min_by_key(|(i, s)| {
             let online = s.kind == StepKind::Online;
             let fresh = !matches!(m.steps[*i].progress, Status::Partial { .. });
-            let later = online && !first.contains(&s.dataset);
-            (online, fresh, later, if online { s.seed } else { None }, *i)
+            let rank = if online { first.rank(s) } else { 0 };
+            (online, fresh, rank, if online { s.seed } else { None }, *i)
         })
         .map(|(i, _)| i)
 }

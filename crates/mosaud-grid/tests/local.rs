@@ -5,7 +5,7 @@
 mod common;
 
 use common::{Event, events, fake_mosaud, smoke_grid};
-use mosaud_grid::{Dataset, LocalOptions, Manifest, Plan, State, expand, run_local};
+use mosaud_grid::{Dataset, FirstPick, FirstRuns, LocalOptions, Manifest, Plan, State, expand, run_local};
 use std::time::Duration;
 
 fn options(mosaud: &std::path::Path, jobs: usize) -> LocalOptions {
@@ -185,7 +185,7 @@ fn an_interrupted_run_goes_before_the_fresh_ones_even_of_a_lower_seed() {
 #[test]
 fn the_first_datasets_runs_go_before_the_others_after_the_interrupted_ones() {
     let online = online_order("supe", "kitchen-complete/supe-seed2", |plan, opts| {
-        opts.first = vec![Dataset::Mixed];
+        opts.first = FirstRuns(vec![FirstPick::Dataset(Dataset::Mixed)]);
         run_all(plan, opts);
     });
     let want = [
@@ -193,6 +193,28 @@ fn the_first_datasets_runs_go_before_the_others_after_the_interrupted_ones() {
         "online-kitchen-mixed-supe-seed1",
         "online-kitchen-mixed-supe-seed2",
         "online-kitchen-complete-supe-seed1",
+    ];
+    assert_eq!(online, want);
+}
+
+#[test]
+fn the_first_entries_go_in_their_order_and_each_seed_by_seed() {
+    let online = online_order("supe,mosaud", "kitchen-complete/supe-seed2", |plan, opts| {
+        opts.first = FirstRuns(vec![
+            FirstPick::Method { name: "mosaud".into(), on: Some(Dataset::Mixed) },
+            FirstPick::Dataset(Dataset::Complete),
+        ]);
+        run_all(plan, opts);
+    });
+    let want = [
+        "online-kitchen-complete-supe-seed2",
+        "online-kitchen-mixed-mosaud-seed1",
+        "online-kitchen-mixed-mosaud-seed2",
+        "online-kitchen-complete-supe-seed1",
+        "online-kitchen-complete-mosaud-seed1",
+        "online-kitchen-complete-mosaud-seed2",
+        "online-kitchen-mixed-supe-seed1",
+        "online-kitchen-mixed-supe-seed2",
     ];
     assert_eq!(online, want);
 }
