@@ -42,9 +42,12 @@ impl RateWindow {
     }
 
     /// Env steps per second from the oldest kept sample to the newest; `None` before any
-    /// progress.
+    /// progress. A flat start (no online run moving yet, e.g. preparation) is left out: the
+    /// rate runs from the last sample before the steps first move.
     pub fn steps_per_s(&self) -> Option<f64> {
-        let (&(t0, s0), &(t1, s1)) = (self.samples.front()?, self.samples.back()?);
+        let first = self.samples.front()?.1;
+        let moving = self.samples.iter().position(|&(_, s)| s != first)?;
+        let (&(t0, s0), &(t1, s1)) = (&self.samples[moving - 1], self.samples.back()?);
         let secs = t1.duration_since(t0).as_secs_f64();
         (s1 > s0 && secs > 0.0).then(|| (s1 - s0) as f64 / secs)
     }
@@ -72,6 +75,22 @@ mod tests {
         let rate = w.steps_per_s().unwrap();
         assert!((rate - 1.0).abs() < 0.05, "the last 10 minutes alone: {rate}");
         assert!(w.samples.len() <= 600 / 10 + 3, "{} samples kept", w.samples.len());
+    }
+
+    #[test]
+    fn a_flat_start_does_not_count() {
+        let t0 = Instant::now();
+        let at = |s: u64| t0 + Duration::from_secs(s);
+        let mut w = RateWindow::new(Duration::from_secs(1800));
+        // 20 minutes of preparation at 5,000 adopted env steps, then 2 steps/s for 5 minutes.
+        for s in (0..=1200).step_by(10) {
+            w.push(at(s), 5000);
+        }
+        assert_eq!(w.steps_per_s(), None, "no progress yet");
+        for s in (1210..=1500).step_by(10) {
+            w.push(at(s), 5000 + 2 * (s - 1200));
+        }
+        assert!((w.steps_per_s().unwrap() - 2.0).abs() < 1e-9, "{:?}", w.steps_per_s());
     }
 
     #[test]
