@@ -14,7 +14,7 @@ use crate::bootstrap::{BandPoint, curve_band};
 use crate::curves::nice_step;
 use crate::figure_legend::{self, Entry, ROW_H};
 use crate::font::{self, draw_text_centered};
-use crate::grid_runs::GridRuns;
+use crate::grid_runs::{GridRuns, METHOD_ORDER};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -31,7 +31,7 @@ const Y_MAX: f64 = 4.0;
 #[derive(Clone, Debug, PartialEq)]
 pub struct Series {
     pub method: String,
-    /// Index into the palette: the method's position in [`Figure::methods`].
+    /// Index into the palette ([`method_colour`]).
     pub colour: usize,
     pub seeds: usize,
     pub band: Vec<BandPoint>,
@@ -54,6 +54,16 @@ pub struct Figure {
     pub methods: Vec<String>,
 }
 
+/// The palette index of `method` among a figure's `methods`: a built-in method keeps its place
+/// in [`METHOD_ORDER`] whichever others have runs, so a method has the same colour in every
+/// version of a grid's figure; any other method follows them, in `methods`' order.
+pub(crate) fn method_colour(method: &str, methods: &[String]) -> usize {
+    METHOD_ORDER.iter().position(|m| *m == method).unwrap_or_else(|| {
+        let others = methods.iter().filter(|m| !METHOD_ORDER.contains(&m.as_str()));
+        METHOD_ORDER.len() + others.take_while(|m| *m != method).count()
+    })
+}
+
 impl Figure {
     /// The figure of `grid`: a panel per dataset with runs, a series per method there.
     pub fn of(grid: &GridRuns) -> Self {
@@ -73,7 +83,7 @@ impl Figure {
                     .iter()
                     .map(|m| Series {
                         method: m.method.clone(),
-                        colour: methods.iter().position(|x| *x == m.method).unwrap_or(0),
+                        colour: method_colour(&m.method, &methods),
                         seeds: m.runs.len(),
                         band: curve_band(&m.curves()),
                         planner_starts: m.planner_starts(),
@@ -271,6 +281,16 @@ mod tests {
     fn step_labels_are_short() {
         let l: Vec<String> = [0.0, 500.0, 20_000.0, 1_500_000.0, 1e6, 2_500.0].map(step_label).into();
         assert_eq!(l, ["0", "500", "20k", "1.5M", "1M", "2.5k"]);
+    }
+
+    #[test]
+    fn a_builtin_method_keeps_its_colour_whichever_others_have_runs() {
+        let list = |m: &[&str]| m.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let few = list(&["supe", "mosaud", "mosaud-tdmpc"]);
+        let all = list(&["supe", "mosaud", "mosaud-noise-free", "mosaud-tdmpc", "mosaud-mppi"]);
+        assert_eq!(method_colour("mosaud-tdmpc", &few), method_colour("mosaud-tdmpc", &all));
+        let mixed = list(&["mine", "supe", "yours"]);
+        assert_eq!([0, 5, 6], ["supe", "mine", "yours"].map(|m| method_colour(m, &mixed)));
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! marks mean (the dashed planner switch-on, the thin line, the shaded band), flowed into
 //! rows that fit the picture's width.
 
-use crate::figure::PALETTE;
+use crate::figure::{PALETTE, method_colour};
 use crate::font::{draw_text, text_width};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -39,8 +39,10 @@ impl Entry {
 pub(crate) fn rows(methods: &[String], width: i32) -> Vec<Vec<Entry>> {
     let methods: Vec<Entry> = methods
         .iter()
-        .enumerate()
-        .map(|(i, m)| Entry { swatch: Swatch::Method(PALETTE[i % PALETTE.len()]), text: m.clone(), size: 18.0 })
+        .map(|m| {
+            let c = PALETTE[method_colour(m, methods) % PALETTE.len()];
+            Entry { swatch: Swatch::Method(c), text: m.clone(), size: 18.0 }
+        })
         .collect();
     let note = |swatch, text: &str| Entry { swatch, text: text.into(), size: 16.0 };
     let notes = vec![
