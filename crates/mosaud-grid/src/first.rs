@@ -63,11 +63,18 @@ impl FirstRuns {
             };
             let is_method = Method::builtin_names().contains(&name);
             picks.push(if is_method {
-                if !spec.methods.iter().any(|m| m.name == name) {
+                let Some(method) = spec.methods.iter().find(|m| m.name == name) else {
                     let why = format!("{name} is not one of the grid's --methods ({})", methods());
                     return Err(InvalidFirst { entry: entry.into(), why });
+                };
+                let on = on.map(|d| dataset(entry, d)).transpose()?;
+                if let Some(d) = on.filter(|d| !method.runs_on(*d)) {
+                    let scope: Vec<&str> = method.only_on.iter().map(|d| d.name()).collect();
+                    let why =
+                        format!("{name} runs only on {} (--methods {}), not on {d}", scope.join(", "), method.label());
+                    return Err(InvalidFirst { entry: entry.into(), why });
                 }
-                FirstPick::Method { name: name.into(), on: on.map(|d| dataset(entry, d)).transpose()? }
+                FirstPick::Method { name: name.into(), on }
             } else if on.is_some() {
                 let why = format!("{name} is not a method (the form is METHOD@DATASET); methods: {}", methods());
                 return Err(InvalidFirst { entry: entry.into(), why });
@@ -126,5 +133,9 @@ mod tests {
         );
         assert!(e("mosaud@kitchen-partial").contains("not one of the grid's --datasets"));
         assert!(e("cem@kitchen-complete").contains("cem is not a method (the form is METHOD@DATASET)"));
+        assert_eq!(
+            e("mosaud-noise-free@kitchen-mixed"),
+            "--first `mosaud-noise-free@kitchen-mixed`: mosaud-noise-free runs only on kitchen-complete (--methods mosaud-noise-free@kitchen-complete), not on kitchen-mixed"
+        );
     }
 }

@@ -254,9 +254,9 @@ fn schedule(
 /// preparation steps (data, pretraining, labels, dynamics) before online runs, since each
 /// unblocks several runs; within each, steps with a checkpoint (interrupted in an earlier
 /// invocation) first, so that work already half done is finished before new work starts;
-/// then by `first`'s rank (the `--first` runs, in their order); then by seed, so that every dataset × method
-/// has its first seed (a whole, if thin, figure) before any has its second; plan order breaks
-/// ties.
+/// then by `first`'s rank (the `--first` runs, in their order); then by seed, so that every
+/// dataset × method has its first seed (a whole, if thin, figure) before any has its second;
+/// plan order breaks ties.
 fn next_ready(plan: &Plan, m: &Manifest, first: &FirstRuns) -> Option<usize> {
     plan.steps
         .iter()
