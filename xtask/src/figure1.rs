@@ -3,6 +3,7 @@
 //! (`--emit slurm DIR`). The grid, its status, the scheduler and the emitter are
 //! `mosaud-grid`'s; this file parses the flags, finds or builds `mosaud` and prints.
 
+mod carry;
 mod dry_run;
 
 use crate::paths;
@@ -100,6 +101,18 @@ pub struct Figure1Args {
     /// Local runs only.
     #[arg(long, value_name = "RUNS")]
     first: Option<String>,
+    /// Keep the unfinished work in DIR (e.g. checkpoints/figure1, kept in git) for the next
+    /// machine: before running, the checkpoints DIR holds are copied into the grid folder where
+    /// it has none or older ones; when the invocation ends (finished or stopped), every started
+    /// pretraining, finished dynamics model and unfinished run is saved into DIR, replacing
+    /// what DIR held. Finished runs are not kept there: with --adopt their curves must be in
+    /// the record. Local runs only.
+    #[arg(long, value_name = "DIR")]
+    carry: Option<PathBuf>,
+    /// With --carry: only save the grid folder's started work into DIR and run nothing (the
+    /// grid must be stopped).
+    #[arg(long, requires = "carry")]
+    save_carry: bool,
 }
 
 /// The emitters of `--emit`.
@@ -109,6 +122,9 @@ pub fn run(args: &Figure1Args) -> Result<()> {
     let root = paths::root();
     let cwd = std::env::current_dir().context("reading the current directory")?;
     if let Some(emit) = &args.emit {
+        if args.carry.is_some() {
+            bail!("--carry is for local runs: a cluster's grid folder outlives its jobs; drop it with --emit");
+        }
         return emit_scripts(args, &root, &cwd, &emit[0], Path::new(&emit[1]));
     }
     let out_abs = cwd.join(&args.out);
@@ -121,9 +137,21 @@ pub fn run(args: &Figure1Args) -> Result<()> {
     let jobs = args.jobs.unwrap_or((cores / args.threads.max(1)).max(1));
     let spec = grid_spec(args, out, &out_abs)?;
     let mut plan = expand(&spec)?;
-    if let Some(record) = &args.adopt {
-        adopt(&plan, &cwd.join(record), &root, args.dry_run)?;
+    let carry_dir = args.carry.as_ref().map(|c| cwd.join(c));
+    let record = args.adopt.as_ref().map(|r| cwd.join(r));
+    if let Some(carry) = &carry_dir {
+        if args.save_carry {
+            return carry::save(&plan, &root, carry, record.as_deref());
+        }
+        if !args.dry_run {
+            carry::restore(&plan, &root, carry)?;
+        }
     }
+    if let Some(record) = &record {
+        adopt(&plan, record, &root, args.dry_run)?;
+    }
+    // Saving looks at every step, so that a --prepare-only invocation keeps the runs' checkpoints.
+    let full_plan = plan.clone();
     if args.prepare_only {
         plan = plan.preparation_only();
     }
@@ -145,9 +173,14 @@ pub fn run(args: &Figure1Args) -> Result<()> {
         spec.out.join(MANIFEST_FILE).display()
     );
     let mut opts = LocalOptions::new(mosaud, jobs);
-    opts.workdir = root;
+    opts.workdir = root.clone();
     opts.first = args.first.as_deref().map(|f| FirstRuns::parse(f, &spec)).transpose()?.unwrap_or_default();
-    let s = run_local(&plan, &opts)?;
+    let s = run_local(&plan, &opts);
+    // Saved whatever the outcome: a stopped or failed grid is what the next machine resumes.
+    if let Some(carry) = &carry_dir {
+        carry::save(&full_plan, &root, carry, record.as_deref())?;
+    }
+    let s = s?;
     println!(
         "{} done before, {} done now, {} failed, {} blocked, {} left",
         s.skipped.len(),

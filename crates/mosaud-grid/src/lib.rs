@@ -8,7 +8,8 @@
 //! plan on this machine with a bounded number of concurrent jobs, skipping what is done and
 //! resuming what was interrupted; [`adopt`] counts the finished runs of a record (the curves
 //! kept in git) as done, and [`adopted_weights`] says whether they were trained on the skills
-//! this grid's pretraining holds; [`live_position`] reads how far a running step has logged, for
+//! this grid's pretraining holds; [`carry`] keeps the unfinished checkpoints in a folder that git
+//! takes to the next machine; [`live_position`] reads how far a running step has logged, for
 //! the progress line. [`slurm`] writes the same plan as Slurm job arrays, one per
 //! stage, whose tasks keep the same skip and resume rules and report their states through
 //! [`states`].
@@ -18,6 +19,7 @@
 
 pub mod adopt;
 pub mod adopted_weights;
+pub mod carry;
 mod child;
 pub mod first;
 pub mod grid;
@@ -35,6 +37,7 @@ pub mod status;
 
 pub use adopt::{AdoptError, AdoptedRun, Adoption, adopt_finished_runs};
 pub use adopted_weights::{AdoptedWeights, WeightsCheck, check_adopted_weights};
+pub use carry::{CarriedStep, CarryError, CarryIndex, CarryReport, restore_carry, save_carry};
 pub use first::{FirstPick, FirstRuns, InvalidFirst};
 pub use grid::{Dataset, GridSpec, Method, Preset, UnknownName};
 pub use local::{LocalError, LocalOptions, Summary, check_thread_budget, run_local};
