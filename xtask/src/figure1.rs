@@ -143,9 +143,7 @@ pub fn run(args: &Figure1Args) -> Result<()> {
         if args.save_carry {
             return carry::save(&plan, &root, carry, record.as_deref());
         }
-        if !args.dry_run {
-            carry::restore(&plan, &root, carry)?;
-        }
+        carry::restore(&plan, &root, carry, args.dry_run)?;
     }
     if let Some(record) = &record {
         adopt(&plan, record, &root, args.dry_run)?;

@@ -189,14 +189,21 @@ fn stage(
 
 /// Copies the checkpoints of `carry` into the grid folder of `plan` where the grid's own
 /// are missing or behind. A carried step the plan does not have is left (another grid's).
-pub fn restore_carry(plan: &Plan, workdir: &Path, carry: &Path) -> Result<CarryReport, CarryError> {
+/// With `dry_run` the carried files are checked and nothing is written.
+pub fn restore_carry(plan: &Plan, workdir: &Path, carry: &Path, dry_run: bool) -> Result<CarryReport, CarryError> {
     let index_path = carry.join(CARRY_JSON);
     let Some(index) = read_index(carry)? else {
         return Err(CarryError::new(&index_path, "no such file: nothing has been carried into this folder".into()));
     };
     let out = workdir.join(&plan.spec.out);
-    let _lock = DirLock::acquire(&out, "cargo xtask reproduce-figure1 --carry (restoring)")
-        .map_err(|e| CarryError::new(&out, e.to_string()))?;
+    // A dry run reads only: it may look at a running grid, and it creates no folder.
+    let _lock = match dry_run {
+        true => None,
+        false => Some(
+            DirLock::acquire(&out, "cargo xtask reproduce-figure1 --carry (restoring)")
+                .map_err(|e| CarryError::new(&out, e.to_string()))?,
+        ),
+    };
     let mut report = CarryReport::default();
     for carried in index.steps {
         let Some(step) = plan.step(&carried.id) else {
@@ -210,6 +217,10 @@ pub fn restore_carry(plan: &Plan, workdir: &Path, carry: &Path) -> Result<CarryR
         }
         let (from, to) = (carry.join(&carried.folder), out.join(&carried.folder));
         verify_carried(step, &from)?;
+        if dry_run {
+            report.carried.push(carried);
+            continue;
+        }
         // Plain files first, the checkpoint's JSON last: it is what makes the step count as started.
         let (last, rest): (Vec<&PathBuf>, Vec<&PathBuf>) = carried
             .files

@@ -121,7 +121,10 @@ fn a_restore_on_a_new_machine_gives_the_saved_steps_states_and_bytes() {
     assert!(!carry.join("kitchen-complete/supe-seed1").exists(), "a finished run is the record's");
     assert!(!walk(&carry).iter().any(|p| p.to_string_lossy().contains("labels")), "labels are recomputed");
 
-    let restored = restore_carry(&plan, b.path(), &carry).unwrap();
+    let dry = restore_carry(&plan, b.path(), &carry, true).unwrap();
+    assert_eq!(dry.carried, saved.carried);
+    assert!(!b.path().join("results").exists(), "a dry run writes nothing");
+    let restored = restore_carry(&plan, b.path(), &carry, false).unwrap();
     assert_eq!(restored.carried, saved.carried);
     let here = states(&plan, b.path());
     let there = states(&plan, a.path());
@@ -138,7 +141,7 @@ fn a_restore_on_a_new_machine_gives_the_saved_steps_states_and_bytes() {
         assert_eq!(std::fs::read(moved.join(f)).unwrap(), std::fs::read(run.join(f)).unwrap(), "{f}");
     }
 
-    let again = restore_carry(&plan, b.path(), &carry).unwrap();
+    let again = restore_carry(&plan, b.path(), &carry, false).unwrap();
     assert!(again.carried.is_empty(), "what is here already is not written again");
     assert!(again.left.iter().any(|(_, why)| why == "at 12000/60000 here, at 12000/60000 carried"), "{:?}", again.left);
 }
@@ -162,7 +165,7 @@ fn a_second_save_replaces_the_first_whole_and_a_restore_only_moves_a_step_forwar
         !a.path().join("checkpoints/figure1.partial").exists() && !a.path().join("checkpoints/figure1.old").exists()
     );
 
-    let restored = restore_carry(&plan, b.path(), &carry).unwrap();
+    let restored = restore_carry(&plan, b.path(), &carry, false).unwrap();
     let ids: Vec<&str> = restored.carried.iter().map(|c| c.id.as_str()).collect();
     assert_eq!(ids.len(), 1, "only the run behind the carry is replaced: {ids:?}");
     assert!(ids[0].contains("mosaud-seed1"));
@@ -171,7 +174,7 @@ fn a_second_save_replaces_the_first_whole_and_a_restore_only_moves_a_step_forwar
 
     // A grid ahead of the carry keeps its own.
     machine(b.path(), &plan, 20_000, 20_000);
-    let left = restore_carry(&plan, b.path(), &carry).unwrap();
+    let left = restore_carry(&plan, b.path(), &carry, false).unwrap();
     assert!(left.carried.is_empty());
     assert_eq!(status(&done, b.path()).unwrap(), Status::Partial { at: 20_000, total: 60_000 });
 }
@@ -225,10 +228,10 @@ fn a_damaged_carry_is_refused_naming_the_file() {
     let carry = a.path().join("checkpoints/figure1");
     save_carry(&plan, a.path(), &carry, Some(&record_with_supe(a.path()))).unwrap();
     write(&carry.join("kitchen-complete/mosaud-seed1/checkpoint/state-12000.safetensors"), b"bit rot");
-    let e = restore_carry(&plan, b.path(), &carry).unwrap_err().to_string();
+    let e = restore_carry(&plan, b.path(), &carry, false).unwrap_err().to_string();
     assert!(e.contains("state-12000.safetensors") && e.contains("SHA-256"), "{e}");
     write(&carry.join("carry.json"), b"{}");
-    let e = restore_carry(&plan, b.path(), &carry).unwrap_err().to_string();
+    let e = restore_carry(&plan, b.path(), &carry, false).unwrap_err().to_string();
     assert!(e.contains("carry.json") && e.contains("not a carry index"), "{e}");
 }
 

@@ -6,13 +6,14 @@ use mosaud_grid::{CarryReport, Plan, restore_carry, save_carry};
 use std::path::Path;
 
 /// Copies the carried checkpoints into the grid folder; a missing carry folder is a first run.
-pub(super) fn restore(plan: &Plan, root: &Path, carry: &Path) -> Result<()> {
+/// With `dry_run`, checks the carried files and says what would be restored.
+pub(super) fn restore(plan: &Plan, root: &Path, carry: &Path, dry_run: bool) -> Result<()> {
     if !carry.join(mosaud_grid::carry::CARRY_JSON).is_file() {
         eprintln!("--carry {}: nothing carried yet; it is written when this invocation ends", carry.display());
         return Ok(());
     }
-    let report = restore_carry(plan, root, carry).context("--carry: restoring")?;
-    print_report("restored", carry, &report);
+    let report = restore_carry(plan, root, carry, dry_run).context("--carry: restoring")?;
+    print_report(if dry_run { "would restore" } else { "restored" }, carry, &report);
     Ok(())
 }
 
