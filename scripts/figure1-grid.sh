@@ -9,7 +9,7 @@
 # A rerun skips what is done, resumes what was interrupted and adopts the finished runs of
 # the record in docs/figure1-runs (a new machine keeps them). checkpoints/figure1 carries the
 # unfinished work (pretrainings, dynamics, runs in flight) to the next machine: restored at the
-# start, saved when the invocation ends; commit it then. Arguments are passed on, e.g.
+# start, saved every 10 minutes and when the invocation ends; commit it then. Arguments are passed on, e.g.
 # `--mosaud runs/bin/mosaud`, or `--save-carry` to save only; Ctrl-C stops at the steps' next
 # checkpoints, and running the script again continues.
 set -u

@@ -3,10 +3,12 @@
 //! (`--emit slurm DIR`). The grid, its status, the scheduler and the emitter are
 //! `mosaud-grid`'s; this file parses the flags, finds or builds `mosaud` and prints.
 
+mod adopt;
 mod carry;
 mod dry_run;
 
 use crate::paths;
+use adopt::adopt;
 use anyhow::{Context, Result, bail};
 use dry_run::print_plan;
 use mosaud_grid::local::check_thread_budget;
@@ -17,6 +19,7 @@ use mosaud_grid::states::STATES_DIR;
 use mosaud_grid::{FirstRuns, GridSpec, LocalOptions, Preset, SlurmOptions, expand, run_local};
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::time::Duration;
 
 /// Plans the Figure 1 grid (data generation, skill pretraining, skill labels, dynamics
 /// pretraining, online runs) and runs it here, J steps at a time.
@@ -103,12 +106,16 @@ pub struct Figure1Args {
     first: Option<String>,
     /// Keep the unfinished work in DIR (e.g. checkpoints/figure1, kept in git) for the next
     /// machine: before running, the checkpoints DIR holds are copied into the grid folder where
-    /// it has none or older ones; when the invocation ends (finished or stopped), every started
-    /// pretraining, finished dynamics model and unfinished run is saved into DIR, replacing
-    /// what DIR held. Finished runs are not kept there: with --adopt their curves must be in
-    /// the record. Local runs only.
+    /// it has none or older ones; while running (every --carry-every minutes) and when the
+    /// invocation ends (finished or stopped), every started pretraining, finished dynamics
+    /// model and unfinished run is saved into DIR, replacing what DIR held. A finished run is
+    /// kept there until its curve is in the --adopt record. Local runs only.
     #[arg(long, value_name = "DIR")]
     carry: Option<PathBuf>,
+    /// With --carry: minutes between the saves made while the grid runs (0: only when the
+    /// invocation ends). A machine lost without warning loses at most this much work.
+    #[arg(long, value_name = "MINUTES", default_value_t = 10, requires = "carry")]
+    carry_every: u64,
     /// With --carry: only save the grid folder's started work into DIR and run nothing (the
     /// grid must be stopped).
     #[arg(long, requires = "carry")]
@@ -173,7 +180,15 @@ pub fn run(args: &Figure1Args) -> Result<()> {
     let mut opts = LocalOptions::new(mosaud, jobs);
     opts.workdir = root.clone();
     opts.first = args.first.as_deref().map(|f| FirstRuns::parse(f, &spec)).transpose()?.unwrap_or_default();
+    let every = Duration::from_secs(args.carry_every * 60);
+    let periodic = carry_dir
+        .as_ref()
+        .filter(|_| args.carry_every > 0)
+        .map(|c| carry::PeriodicSave::start(&full_plan, &root, c, record.as_deref(), every));
     let s = run_local(&plan, &opts);
+    if let Some(p) = periodic {
+        p.stop();
+    }
     // Saved whatever the outcome: a stopped or failed grid is what the next machine resumes.
     if let Some(carry) = &carry_dir {
         carry::save(&full_plan, &root, carry, record.as_deref())?;
@@ -199,55 +214,6 @@ pub fn run(args: &Figure1Args) -> Result<()> {
     }
     println!("the runs are in {}", spec.out.display());
     Ok(())
-}
-
-/// `--adopt DIR`: the record's finished runs become done steps (with `dry_run`: says which would).
-fn adopt(plan: &mosaud_grid::Plan, record: &Path, workdir: &Path, dry_run: bool) -> Result<()> {
-    let a = mosaud_grid::adopt_finished_runs(plan, record, workdir, dry_run).context("--adopt")?;
-    let verb = if dry_run { "would adopt" } else { "adopted" };
-    eprintln!("{verb} {} finished run(s) from {}", a.adopted.len(), record.display());
-    for id in &a.adopted {
-        eprintln!("  {verb} {id}");
-    }
-    for s in &a.skipped {
-        eprintln!("  left to run {}: {}", s.step, s.reason);
-    }
-    report_adopted_weights(&mosaud_grid::check_adopted_weights(plan, workdir).context("--adopt")?);
-    Ok(())
-}
-
-/// Whether the adopted runs were trained on the skills of this grid's pretraining, grouped.
-fn report_adopted_weights(checks: &[mosaud_grid::AdoptedWeights]) {
-    use mosaud_grid::WeightsCheck as W;
-    let ids = |f: &dyn Fn(&W) -> bool| -> Vec<&str> {
-        checks.iter().filter(|c| f(&c.check)).map(|c| c.step.as_str()).collect()
-    };
-    let same = ids(&|c| *c == W::Same);
-    if !same.is_empty() {
-        eprintln!("  {} adopted run(s) used the skill weights of this grid's pretraining", same.len());
-    }
-    for c in checks {
-        if let W::Differs { record, here } = &c.check {
-            eprintln!(
-                "  {} was trained on other skills (weights {:.8}…) than this grid's pretraining ({:.8}…): \
-                 its curve and the runs trained here come from two pretrainings",
-                c.step, record, here
-            );
-        }
-    }
-    let waiting = ids(&|c| *c == W::NotPrepared);
-    if !waiting.is_empty() {
-        eprintln!("  {} adopted run(s) are compared with this grid's pretraining once it has finished", waiting.len());
-    }
-    let unknown = ids(&|c| *c == W::RecordUnknown);
-    if !unknown.is_empty() {
-        eprintln!(
-            "  {} adopted run(s) have no provenance.json in the record (copied before it kept one): \
-             whether they used this grid's pretraining is unknown ({})",
-            unknown.len(),
-            unknown.join(", ")
-        );
-    }
 }
 
 /// The grid of the flags, written into `out` (the folder is `out_abs` from here).

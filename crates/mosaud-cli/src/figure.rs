@@ -125,4 +125,16 @@ mod tests {
         assert!(e.contains("--out fig.jpg") && e.contains(".png"), "{e}");
         assert_eq!(with_ext(Path::new("a/fig.v2"), "md"), Path::new("a/fig.v2.md"));
     }
+
+    /// mosaud-plot cannot see the grid's methods (it does not link mosaud-grid): this holds its
+    /// fixed order and colours to the built-in list, so a method added there gets one here.
+    #[test]
+    fn the_figure_has_a_place_for_every_built_in_method_of_the_grid() {
+        let grid = mosaud_grid::Method::builtin_names();
+        assert_eq!(
+            mosaud_plot::grid_runs::METHOD_ORDER.to_vec(),
+            grid,
+            "extend mosaud_plot::grid_runs::METHOD_ORDER with the grid's built-in methods, in their order"
+        );
+    }
 }

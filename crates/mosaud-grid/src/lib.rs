@@ -37,7 +37,9 @@ pub mod status;
 
 pub use adopt::{AdoptError, AdoptedRun, Adoption, adopt_finished_runs};
 pub use adopted_weights::{AdoptedWeights, WeightsCheck, check_adopted_weights};
-pub use carry::{CarriedStep, CarryError, CarryIndex, CarryReport, restore_carry, save_carry};
+pub use carry::{
+    CarriedStep, CarryError, CarryIndex, CarryReport, restore_carry, save_carry, save_carry_while_running,
+};
 pub use first::{FirstPick, FirstRuns, InvalidFirst};
 pub use grid::{Dataset, GridSpec, Method, Preset, UnknownName};
 pub use local::{LocalError, LocalOptions, Summary, check_thread_budget, run_local};

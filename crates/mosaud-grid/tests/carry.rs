@@ -1,12 +1,15 @@
 //! Carrying a grid's started work to a new machine: what a save takes and leaves, that a
-//! restore on an empty folder gives the same step states and bytes, and the refusals (a
-//! finished run missing from the record, a file that does not match its SHA-256, a running
-//! grid).
+//! restore on an empty folder gives the same step states and bytes, a finished run carried
+//! until the record has it, the refusals (a file that does not match its SHA-256, a running
+//! grid), the scheduler's saves while steps run, and a save cut off between its renames.
 
 use mosaud_base::dir_lock::DirLock;
 use mosaud_base::hash::sha256_file;
-use mosaud_grid::carry::read_index;
-use mosaud_grid::{Dataset, DoneWhen, GridSpec, Plan, Status, StepKind, expand, restore_carry, save_carry, status};
+use mosaud_grid::carry::{NOT_IN_RECORD, read_index, readable};
+use mosaud_grid::{
+    Dataset, DoneWhen, GridSpec, Plan, Status, StepKind, expand, restore_carry, save_carry, save_carry_while_running,
+    status,
+};
 use std::path::{Path, PathBuf};
 
 fn write(path: &Path, bytes: &[u8]) {
@@ -180,21 +183,80 @@ fn a_second_save_replaces_the_first_whole_and_a_restore_only_moves_a_step_forwar
 }
 
 #[test]
-fn a_save_refuses_a_finished_run_missing_from_the_record_and_a_file_that_changed() {
+fn a_finished_run_missing_from_the_record_is_carried_until_the_record_has_it() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let plan = plan();
+    machine(a.path(), &plan, 20_000, 12_000);
+    let carry = a.path().join("checkpoints/figure1");
+    let (supe, _) = folder(&plan, StepKind::Online, "supe-seed1");
+    for record in [None, Some(a.path().join("empty-record"))] {
+        let saved = save_carry(&plan, a.path(), &carry, record.as_deref()).unwrap();
+        assert!(saved.left.contains(&(supe.clone(), NOT_IN_RECORD.to_string())), "{:?}", saved.left);
+        assert!(saved.carried.iter().any(|c| c.id == supe && c.status == Status::Done));
+    }
+    restore_carry(&plan, b.path(), &carry, false).unwrap();
+    let done_on_b = plan.steps.iter().find(|s| s.id == supe).map(|s| status(&s.done_when, b.path()).unwrap());
+    assert_eq!(done_on_b, Some(Status::Done), "the new machine has the finished run");
+    let saved = save_carry(&plan, a.path(), &carry, Some(&record_with_supe(a.path()))).unwrap();
+    assert!(saved.carried.iter().all(|c| c.id != supe), "once in the record it is the record's");
+    assert!(!carry.join("kitchen-complete/supe-seed1").exists());
+}
+
+#[test]
+fn a_save_refuses_a_file_that_changed_and_a_save_while_running_tries_again() {
     let a = tempfile::tempdir().unwrap();
     let plan = plan();
     let run = machine(a.path(), &plan, 20_000, 12_000);
     let carry = a.path().join("checkpoints/figure1");
-    let e = save_carry(&plan, a.path(), &carry, Some(&a.path().join("empty-record"))).unwrap_err().to_string();
-    assert!(e.contains("supe-seed1/eval.csv") && e.contains("--copy-runs"), "{e}");
-    let e = save_carry(&plan, a.path(), &carry, None).unwrap_err().to_string();
-    assert!(e.contains("--adopt"), "{e}");
-    assert!(!carry.exists(), "a failed save leaves no carry");
-
     let record = record_with_supe(a.path());
     write(&run.join("checkpoint/state-12000.safetensors"), b"rewritten after its JSON");
     let e = save_carry(&plan, a.path(), &carry, Some(&record)).unwrap_err().to_string();
     assert!(e.contains("state-12000.safetensors") && e.contains("stop the grid"), "{e}");
+    assert!(!carry.exists(), "a failed save leaves no carry");
+
+    // The scheduler's own saves run beside its lock; the run's next checkpoint lands meanwhile.
+    let _grid = DirLock::acquire(&a.path().join("results/figure1"), "the grid").unwrap();
+    let pause = std::time::Duration::from_millis(200);
+    let e = save_carry_while_running(&plan, a.path(), &carry, Some(&record), 2, pause).unwrap_err();
+    assert!(e.to_string().contains("state-12000.safetensors"), "{e}");
+    let next = run.clone();
+    let writer = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        let c = next.join("checkpoint");
+        checkpoint(
+            &c,
+            "checkpoint.json",
+            "state_file",
+            "state_sha256",
+            "state-16000.safetensors",
+            b"s",
+            r#""env_step": 16000"#,
+        );
+    });
+    let saved = save_carry_while_running(&plan, a.path(), &carry, Some(&record), 10, pause).unwrap();
+    writer.join().unwrap();
+    assert!(saved.carried.iter().any(|c| c.status == Status::Partial { at: 16_000, total: 60_000 }));
+    assert!(carry.join("kitchen-complete/mosaud-seed1/checkpoint/state-16000.safetensors").is_file());
+}
+
+#[test]
+fn a_save_cut_off_between_its_renames_leaves_a_carry_that_restores() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let plan = plan();
+    machine(a.path(), &plan, 20_000, 12_000);
+    let record = record_with_supe(a.path());
+    let carry = a.path().join("checkpoints/figure1");
+    save_carry(&plan, a.path(), &carry, Some(&record)).unwrap();
+    let old = a.path().join("checkpoints/figure1.old");
+    std::fs::rename(&carry, &old).unwrap(); // the old carry set aside, the new one not in place
+    assert_eq!(readable(&carry), old);
+    let restored = restore_carry(&plan, b.path(), &carry, false).unwrap();
+    assert_eq!(restored.carried.len(), 3);
+    let (mosaud, done_when) = folder(&plan, StepKind::Online, "mosaud-seed1");
+    assert!(restored.carried.iter().any(|c| c.id == mosaud));
+    assert_eq!(status(&done_when, b.path()).unwrap(), Status::Partial { at: 12_000, total: 60_000 });
+    save_carry(&plan, b.path(), &carry, Some(&record)).unwrap();
+    assert!(carry.join("carry.json").is_file() && !old.exists());
 }
 
 #[test]
@@ -218,6 +280,27 @@ fn a_save_fails_while_the_grid_runs_and_keeps_steps_of_other_grids() {
     assert_eq!(saved.carried.len(), 3, "{:?}", saved.left);
     assert_eq!(read_index(&carry).unwrap().unwrap().steps, saved.carried);
     assert!(carry.join("kitchen-complete/mosaud-seed1/checkpoint/state-12000.safetensors").is_file());
+}
+
+#[test]
+fn a_save_never_moves_a_step_back() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let plan = plan();
+    let record = record_with_supe(a.path());
+    let carry = a.path().join("checkpoints/figure1");
+    machine(a.path(), &plan, 20_000, 12_000);
+    let first = save_carry(&plan, a.path(), &carry, Some(&record)).unwrap();
+    // A machine whose grid was not restored: its run is behind, its pretraining not started.
+    let run = machine(b.path(), &plan, 20_000, 4_000);
+    let (_, DoneWhen::SkillSteps { dir, .. }) = folder(&plan, StepKind::Pretrain, "") else { unreachable!() };
+    std::fs::remove_dir_all(b.path().join(dir)).unwrap();
+    let b_record = record_with_supe(b.path());
+    let second = save_carry(&plan, b.path(), &carry, Some(&b_record)).unwrap();
+    assert_eq!(second.carried, first.carried, "the carry's pretraining and run stay as they were");
+    assert!(second.left.iter().any(|(_, why)| why == "at 4000/60000 here, at 12000/60000 carried: the carry's kept"));
+    assert!(carry.join("kitchen-complete/mosaud-seed1/checkpoint/state-12000.safetensors").is_file());
+    assert!(!carry.join("kitchen-complete/mosaud-seed1/checkpoint/state-4000.safetensors").exists());
+    assert!(run.join("checkpoint/state-4000.safetensors").is_file(), "the grid folder is only read");
 }
 
 #[test]

@@ -84,6 +84,15 @@ pub(crate) fn copy_plain_files(from: &Path, to: &Path) -> Result<(Vec<PathBuf>, 
     Ok((names.into_iter().map(PathBuf::from).collect(), total))
 }
 
+/// Copies the files of a step of the old carry into the new one unchanged.
+pub(crate) fn keep_carried(step: &super::CarriedStep, carry: &Path, staging: &Path) -> Result<(), CarryError> {
+    for f in &step.files {
+        let (from, to) = (carry.join(&step.folder).join(f), staging.join(&step.folder).join(f));
+        write(&to, &std::fs::read(&from).map_err(|e| io_err(&from, e))?)?;
+    }
+    Ok(())
+}
+
 fn write(path: &Path, bytes: &[u8]) -> Result<(), CarryError> {
     atomic_write(path, bytes).map_err(|e| CarryError::new(path, e.to_string()))
 }
