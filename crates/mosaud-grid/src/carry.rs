@@ -200,8 +200,11 @@ fn stage(
             }
             _ => {}
         }
-        let folder = rel(&ckpt.folder, &plan.spec.out)?;
-        let step_folder = if step.kind == StepKind::Online { folder.parent().unwrap().to_path_buf() } else { folder };
+        let ckpt_folder = rel(&ckpt.folder, &plan.spec.out)?;
+        let step_folder = match step.kind {
+            StepKind::Online => ckpt_folder.parent().expect("a run's checkpoint is in its folder").to_path_buf(),
+            _ => ckpt_folder.clone(),
+        };
         let mut files = Vec::new();
         let mut bytes = 0;
         if let Some(run_dir) = &run_dir {
@@ -209,9 +212,8 @@ fn stage(
             files.extend(names);
             bytes += n;
         }
-        let from = workdir.join(&ckpt.folder);
-        let to = staging.join(rel(&ckpt.folder, &plan.spec.out)?);
-        let (names, n) = copy_checkpoint(&from, &to, ckpt.json, ckpt.file_key, Some(ckpt.sha_key))?;
+        let (from, to) = (workdir.join(&ckpt.folder), staging.join(&ckpt_folder));
+        let (names, n) = copy_checkpoint(&from, &to, ckpt.json, ckpt.file_key, ckpt.sha_key)?;
         let prefix = if step.kind == StepKind::Online { PathBuf::from("checkpoint") } else { PathBuf::new() };
         files.extend(names.into_iter().map(|n| prefix.join(n)));
         bytes += n;

@@ -2,10 +2,9 @@
 //! finished run's curve is in the record, so that a save may leave the run out.
 
 use super::checkpoint_of;
-use super::files::io_err;
+use super::files::{checked_checkpoint, io_err};
 use crate::plan::StepKind;
 use crate::{CarryError, Step};
-use mosaud_base::hash::sha256_file;
 use std::path::Path;
 
 /// The carried weights or state file matches its JSON's SHA-256 (a damaged carry stops here,
@@ -13,18 +12,8 @@ use std::path::Path;
 pub(super) fn verify_carried(step: &Step, step_folder: &Path) -> Result<(), CarryError> {
     let ckpt = checkpoint_of(&step.done_when).expect("only checkpointed steps are carried");
     let folder = if step.kind == StepKind::Online { step_folder.join("checkpoint") } else { step_folder.to_path_buf() };
-    let json_path = folder.join(ckpt.json);
-    let meta: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(&json_path).map_err(|e| io_err(&json_path, e))?)
-            .map_err(|e| CarryError::new(&json_path, format!("not JSON: {e}")))?;
-    let (Some(file), Some(sha)) = (meta[ckpt.file_key].as_str(), meta[ckpt.sha_key].as_str()) else {
-        return Err(CarryError::new(&json_path, format!("no `{}`/`{}` strings", ckpt.file_key, ckpt.sha_key)));
-    };
-    let path = folder.join(file);
-    if sha256_file(&path).map_err(|e| io_err(&path, e))? != sha {
-        return Err(CarryError::new(&path, "does not match the SHA-256 in its JSON: the carry is damaged".into()));
-    }
-    Ok(())
+    let damaged = "does not match the SHA-256 in its JSON: the carry is damaged";
+    checked_checkpoint(&folder, ckpt.json, ckpt.file_key, ckpt.sha_key, damaged).map(|_| ())
 }
 
 /// Whether a finished run's curve is in `record` (the same `eval.csv`), so that its folder may

@@ -25,40 +25,50 @@ pub(crate) fn io_err(path: &Path, e: std::io::Error) -> CarryError {
     CarryError::new(path, e.to_string())
 }
 
+/// The JSON `<folder>/<json>` as read (once, first) and the name of the file its `file_key`
+/// names, after checking that file against the JSON's `sha_key`; `mismatch` is what the error
+/// says of a file that does not match.
+pub(crate) fn checked_checkpoint(
+    folder: &Path,
+    json: &str,
+    file_key: &str,
+    sha_key: &str,
+    mismatch: &str,
+) -> Result<(Vec<u8>, String), CarryError> {
+    let json_path = folder.join(json);
+    let meta_bytes = std::fs::read(&json_path).map_err(|e| io_err(&json_path, e))?;
+    let meta: serde_json::Value =
+        serde_json::from_slice(&meta_bytes).map_err(|e| CarryError::new(&json_path, format!("not JSON: {e}")))?;
+    let (Some(file), Some(want)) = (meta[file_key].as_str(), meta[sha_key].as_str()) else {
+        return Err(CarryError::new(&json_path, format!("no `{file_key}`/`{sha_key}` strings")));
+    };
+    if file.is_empty() || file.contains(['/', '\\']) || file == "." || file == ".." {
+        return Err(CarryError::new(&json_path, format!("`{file_key}` = {file:?} is not a file name in the folder")));
+    }
+    let path = folder.join(file);
+    if sha256_file(&path).map_err(|e| io_err(&path, e))? != want {
+        return Err(CarryError::new(&path, mismatch.to_string()));
+    }
+    Ok((meta_bytes, file.to_string()))
+}
+
 /// Copies `<from>/<json>` and the file its `file_key` names into `to`, after checking that
-/// file against the JSON's `sha_key`. The JSON is read once, first, and that copy is written:
-/// a checkpoint written meanwhile would fail the check rather than pair two checkpoints.
-/// Returns the names copied (the named file first) and their bytes.
+/// file against the JSON's `sha_key` ([`checked_checkpoint`]): a checkpoint written meanwhile
+/// fails the check rather than pair two checkpoints. Returns the names copied (the named file
+/// first) and their bytes.
 pub(crate) fn copy_checkpoint(
     from: &Path,
     to: &Path,
     json: &str,
     file_key: &str,
-    sha_key: Option<&str>,
+    sha_key: &str,
 ) -> Result<(Vec<PathBuf>, u64), CarryError> {
-    let json_path = from.join(json);
-    let meta_bytes = std::fs::read(&json_path).map_err(|e| io_err(&json_path, e))?;
-    let meta: serde_json::Value =
-        serde_json::from_slice(&meta_bytes).map_err(|e| CarryError::new(&json_path, format!("not JSON: {e}")))?;
-    let Some(file) = meta[file_key].as_str() else {
-        return Err(CarryError::new(&json_path, format!("no `{file_key}` string")));
-    };
-    if file.is_empty() || file.contains(['/', '\\']) || file == "." || file == ".." {
-        return Err(CarryError::new(&json_path, format!("`{file_key}` = {file:?} is not a file name in the folder")));
-    }
-    let src = from.join(file);
-    if let Some(sha_key) = sha_key {
-        let want = meta[sha_key].as_str().unwrap_or_default();
-        let got = sha256_file(&src).map_err(|e| io_err(&src, e))?;
-        if got != want {
-            return Err(CarryError::new(
-                &src,
-                format!("does not match `{sha_key}` of {json}: it changed while copying; stop the grid and save again"),
-            ));
-        }
-    }
+    let changed =
+        format!("does not match `{sha_key}` of {json}: it changed while copying; stop the grid and save again");
+    let (meta_bytes, file) = checked_checkpoint(from, json, file_key, sha_key, &changed)?;
+    let src = from.join(&file);
     let bytes = std::fs::read(&src).map_err(|e| io_err(&src, e))?;
-    write(&to.join(file), &bytes)?;
+    write(&to.join(&file), &bytes)?;
     write(&to.join(json), &meta_bytes)?;
     Ok((vec![PathBuf::from(file), PathBuf::from(json)], (bytes.len() + meta_bytes.len()) as u64))
 }
@@ -93,7 +103,7 @@ pub(crate) fn keep_carried(step: &super::CarriedStep, carry: &Path, staging: &Pa
     Ok(())
 }
 
-fn write(path: &Path, bytes: &[u8]) -> Result<(), CarryError> {
+pub(crate) fn write(path: &Path, bytes: &[u8]) -> Result<(), CarryError> {
     atomic_write(path, bytes).map_err(|e| CarryError::new(path, e.to_string()))
 }
 

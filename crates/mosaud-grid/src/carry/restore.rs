@@ -1,11 +1,10 @@
 //! Restoring a carry ([`super`]) into a grid's folder.
 
 use super::checks::verify_carried;
-use super::files::io_err;
+use super::files::{io_err, write};
 use super::{CARRY_JSON, CarryError, CarryReport, behind, read_index, readable};
 use crate::plan::Plan;
 use crate::status::{CHECKPOINT_JSON, DYNAMICS_JSON, status};
-use mosaud_base::atomic::atomic_write;
 use mosaud_base::dir_lock::DirLock;
 use std::path::{Path, PathBuf};
 
@@ -50,8 +49,7 @@ pub fn restore_carry(plan: &Plan, workdir: &Path, carry: &Path, dry_run: bool) -
             .iter()
             .partition(|f| f.file_name().is_some_and(|n| n == CHECKPOINT_JSON || n == DYNAMICS_JSON));
         for f in rest.into_iter().chain(last) {
-            let bytes = std::fs::read(from.join(f)).map_err(|e| io_err(&from.join(f), e))?;
-            atomic_write(&to.join(f), &bytes).map_err(|e| CarryError::new(&to.join(f), e.to_string()))?;
+            write(&to.join(f), &std::fs::read(from.join(f)).map_err(|e| io_err(&from.join(f), e))?)?;
         }
         report.carried.push(carried);
     }
