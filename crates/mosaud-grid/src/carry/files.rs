@@ -4,7 +4,7 @@
 
 use mosaud_base::atomic::atomic_write;
 use mosaud_base::dir_lock::LOCK_FILE;
-use mosaud_base::hash::sha256_file;
+use mosaud_base::hash::sha256_hex;
 use std::path::{Path, PathBuf};
 
 /// A carry that cannot be saved or restored; names the file.
@@ -25,16 +25,17 @@ pub(crate) fn io_err(path: &Path, e: std::io::Error) -> CarryError {
     CarryError::new(path, e.to_string())
 }
 
-/// The JSON `<folder>/<json>` as read (once, first) and the name of the file its `file_key`
-/// names, after checking that file against the JSON's `sha_key`; `mismatch` is what the error
-/// says of a file that does not match.
+/// The JSON `<folder>/<json>` as read (once, first), the name of the file its `file_key`
+/// names and that file's bytes, read once and checked against the JSON's `sha_key` (so the
+/// bytes returned are the ones that matched); `mismatch` is what the error says of a file that
+/// does not match.
 pub(crate) fn checked_checkpoint(
     folder: &Path,
     json: &str,
     file_key: &str,
     sha_key: &str,
     mismatch: &str,
-) -> Result<(Vec<u8>, String), CarryError> {
+) -> Result<(Vec<u8>, String, Vec<u8>), CarryError> {
     let json_path = folder.join(json);
     let meta_bytes = std::fs::read(&json_path).map_err(|e| io_err(&json_path, e))?;
     let meta: serde_json::Value =
@@ -46,10 +47,11 @@ pub(crate) fn checked_checkpoint(
         return Err(CarryError::new(&json_path, format!("`{file_key}` = {file:?} is not a file name in the folder")));
     }
     let path = folder.join(file);
-    if sha256_file(&path).map_err(|e| io_err(&path, e))? != want {
+    let bytes = std::fs::read(&path).map_err(|e| io_err(&path, e))?;
+    if sha256_hex(&bytes) != want {
         return Err(CarryError::new(&path, mismatch.to_string()));
     }
-    Ok((meta_bytes, file.to_string()))
+    Ok((meta_bytes, file.to_string(), bytes))
 }
 
 /// Copies `<from>/<json>` and the file its `file_key` names into `to`, after checking that
@@ -65,9 +67,7 @@ pub(crate) fn copy_checkpoint(
 ) -> Result<(Vec<PathBuf>, u64), CarryError> {
     let changed =
         format!("does not match `{sha_key}` of {json}: it changed while copying; stop the grid and save again");
-    let (meta_bytes, file) = checked_checkpoint(from, json, file_key, sha_key, &changed)?;
-    let src = from.join(&file);
-    let bytes = std::fs::read(&src).map_err(|e| io_err(&src, e))?;
+    let (meta_bytes, file, bytes) = checked_checkpoint(from, json, file_key, sha_key, &changed)?;
     write(&to.join(&file), &bytes)?;
     write(&to.join(json), &meta_bytes)?;
     Ok((vec![PathBuf::from(file), PathBuf::from(json)], (bytes.len() + meta_bytes.len()) as u64))
